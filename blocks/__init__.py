@@ -1,0 +1,34 @@
+"""freqsep blocks: the block contract (:mod:`.base`) and the block families."""
+
+from .arithmetic import Gain, Sum
+from .base import Block, BlockError, Port, kernel
+from .fir import FIR, FIRBank
+from .iir import IIR
+from .probe import Probe
+from .rls import RLS
+from .routing import Delay, Demux, Mux, TappedDelay
+from .sources import ArraySource, Constant, Sine, WhiteNoise
+from .statespace import StateSpace
+
+__all__ = [
+    "Block",
+    "BlockError",
+    "Port",
+    "kernel",
+    "ArraySource",
+    "WhiteNoise",
+    "Sine",
+    "Constant",
+    "Gain",
+    "Sum",
+    "Delay",
+    "TappedDelay",
+    "Mux",
+    "Demux",
+    "FIR",
+    "FIRBank",
+    "IIR",
+    "StateSpace",
+    "RLS",
+    "Probe",
+]

@@ -1,0 +1,136 @@
+"""Arithmetic blocks: Gain (scalar or matrix) and Sum (signed sum)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Block, Port, fail, float_array, kernel, whole
+from .values import as_array
+
+
+@kernel
+def _gain_scalar(k, p, s, u):
+    return (p[0][0, 0] * u,)
+
+
+@kernel
+def _gain_elementwise(k, p, s, u):
+    g = p[0][0, 0]
+    y = s[0]
+    for i in range(y.shape[0]):
+        y[i] = g * u[i]
+    return (y,)
+
+
+@kernel
+def _gain_matrix_vec(k, p, s, u):
+    K = p[0]
+    x = as_array(u, s[1])
+    y = s[0]
+    for i in range(K.shape[0]):
+        acc = 0.0
+        for j in range(K.shape[1]):
+            acc += K[i, j] * x[j]
+        y[i] = acc
+    return (y,)
+
+
+@kernel
+def _gain_matrix_scalar(k, p, s, u):
+    K = p[0]
+    x = as_array(u, s[1])
+    acc = 0.0
+    for j in range(K.shape[1]):
+        acc += K[0, j] * x[j]
+    return (acc,)
+
+
+@kernel
+def _no_update(k, p, s, *u):
+    pass
+
+
+@kernel
+def _no_update_packed(k, p, s, u):
+    pass
+
+
+class Gain(Block):
+    """Gain ``y(k) = K u(k)``: a scalar ``K`` acts elementwise, a matrix ``K`` (m x n) maps
+    width n to width m.
+
+    Ports: input ``in`` (feedthrough), output ``out``.
+    """
+
+    update_kernel = _no_update
+
+    def __init__(self, k, *, width: int | None = None, fs=None) -> None:
+        K = float_array(self, "k", k)
+        if K.ndim == 0:
+            w = 1 if width is None else whole(self, "width", width, 1)
+            n_in = n_out = w
+            self.output_kernel = _gain_scalar if w == 1 else _gain_elementwise
+            K = K.reshape(1, 1)
+        elif K.ndim == 2:
+            n_out, n_in = K.shape
+            if width is not None and whole(self, "width", width, 1) != n_in:
+                raise fail(self, "width", f"{n_in} (columns of k)", width)
+            self.output_kernel = _gain_matrix_scalar if n_out == 1 else _gain_matrix_vec
+        else:
+            raise fail(self, "k", "a scalar or a 2-D matrix", k)
+        super().__init__(
+            inputs=[Port("in", n_in)],
+            outputs=[Port("out", n_out)],
+            params={"k": K},
+            state={"out": np.zeros(n_out), "tmp": np.zeros(1)},
+            fs=fs,
+        )
+
+
+@kernel
+def _sum_scalar(k, p, s, u):
+    sg = p[0]
+    acc = 0.0
+    for j in range(len(u)):
+        if sg[j] > 0.0:
+            acc += u[j]
+        else:
+            acc -= u[j]
+    return (acc,)
+
+
+@kernel
+def _sum_vector(k, p, s, u):
+    sg = p[0]
+    y = s[0]
+    y[:] = 0.0
+    for j in range(len(u)):
+        x = u[j]
+        g = sg[j]
+        for i in range(y.shape[0]):
+            y[i] += g * x[i]
+    return (y,)
+
+
+class Sum(Block):
+    """Signed sum ``y(k) = sum_j sign_j u_j(k)``, signs given as a string such as ``"+-"``.
+
+    Ports: inputs ``in0``, ``in1``, ... (feedthrough, all of ``width``), output ``out``.
+    """
+
+    update_kernel = _no_update_packed
+    packed_inputs = True
+
+    def __init__(self, signs: str = "++", *, width: int = 1, fs=None) -> None:
+        if not isinstance(signs, str) or not signs or set(signs) - {"+", "-"}:
+            raise fail(self, "signs", "a non-empty string of '+' and '-' such as '+-'", signs)
+        w = whole(self, "width", width, 1)
+        self.signs = signs
+        self.output_kernel = _sum_scalar if w == 1 else _sum_vector
+        super().__init__(
+            inputs=[Port(f"in{j}", w) for j in range(len(signs))],
+            outputs=[Port("out", w)],
+            params={"signs": np.array([1.0 if c == "+" else -1.0 for c in signs])},
+            state={"out": np.zeros(w)},
+            fs=fs,
+        )

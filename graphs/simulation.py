@@ -1,0 +1,176 @@
+"""Simulation: runs a compiled graph, owns its state, returns probe records."""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable, Mapping
+
+import numpy as np
+
+from ..blocks.base import Block
+from .compiler import compile_plan
+
+
+class NonFiniteError(FloatingPointError):
+    """A block produced NaN or Inf; the message names the block, the port and the sample."""
+
+
+class Simulation:
+    """A compiled graph with its state. Build with :meth:`Graph.compile`.
+
+    ``run(n)`` advances ``n`` samples and returns ``{probe name: record}``; a later ``run``
+    continues from where this one stopped (``run(a)`` then ``run(b)`` equals ``run(a + b)`` bit
+    for bit) and ``reset()`` restores the initial state.
+    """
+
+    def __init__(self, graph, *, debug: bool = False, cache: bool = True, chunk: int = 65536):
+        t0 = time.perf_counter()
+        self.graph = graph
+        self.plan = graph.validate()
+        for blk in self.plan.blocks.values():
+            blk.bind(self.plan.fs)
+        self.fs = self.plan.fs
+        self.debug = debug
+        self.chunk = max(int(chunk), 1)
+        self._compiled = compile_plan(self.plan, debug=debug, cache=cache)
+        self.order: list[str] = self._compiled.block_names
+        self.probes: list[str] = self._compiled.probe_names
+        self.blocks: dict[str, Block] = {n: self.plan.blocks[n] for n in self.order}
+        self.reset()
+        self.build_seconds = time.perf_counter() - t0
+        self.run_seconds = 0.0
+        self.last_run_seconds = 0.0
+
+    # -- state ---------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Restore every block's initial state and parameters; time back to sample 0."""
+        self.k = 0
+        self._params = {
+            n: {k: v.copy() for k, v in b.params.items()} for n, b in self.blocks.items()
+        }
+        self._state = {n: {k: v.copy() for k, v in b.state.items()} for n, b in self.blocks.items()}
+        self._runtime: dict[str, dict] = {n: {} for n in self.blocks}
+
+    def state(self, name: str) -> dict[str, np.ndarray]:
+        """A copy of block ``name``'s current state arrays."""
+        self._check_name(name)
+        return {k: v.copy() for k, v in self._state[name].items()}
+
+    def set_state(self, name: str, key: str, value) -> None:
+        """Overwrite one state array of block ``name`` (same shape)."""
+        self._check_name(name)
+        if key not in self._state[name]:
+            raise KeyError(f"block '{name}' has no state '{key}' ({', '.join(self._state[name])})")
+        np.copyto(self._state[name][key], value)
+
+    @property
+    def samples(self) -> int:
+        """Samples simulated since the last reset."""
+        return self.k
+
+    # -- running -------------------------------------------------------------------------
+    def run(
+        self,
+        n: int,
+        inputs: Mapping[str, np.ndarray] | None = None,
+        *,
+        progress: bool | Callable[[int, int], None] = False,
+    ) -> dict[str, np.ndarray]:
+        """Advance ``n`` samples; stream ``inputs`` (``{source name: array}``) into sources."""
+        n = int(n)
+        if n < 0:
+            raise ValueError(f"run(n): n must be >= 0, got {n}")
+        for name, data in (inputs or {}).items():
+            self._check_name(name)
+            self.blocks[name].feed(
+                np.asarray(data, dtype=float), self.k, self._params[name], self._state[name]
+            )
+        for name, blk in self.blocks.items():
+            try:
+                blk.prepare(n, self.k, self._params[name], self._state[name], self._runtime[name])
+            except ValueError as exc:
+                raise type(exc)(f"block '{name}': {exc}") from None
+        records, offsets = self._allocate(n)
+        args = self._arguments(records, offsets)
+        report = _progress_printer(n) if progress is True else (progress or None)
+        start = self.k
+        t0 = time.perf_counter()
+        while self.k < start + n:
+            m = min(self.chunk, start + n - self.k)
+            snapshot = {b: {k: v.copy() for k, v in s.items()} for b, s in self._state.items()}
+            chk = self._compiled.run(m, self.k, *args)
+            if chk != 0.0:
+                self._restore(snapshot)
+                self._raise_non_finite(m, args)
+            self.k += m
+            if report:
+                report(self.k - start, n)
+        self.last_run_seconds = time.perf_counter() - t0
+        self.run_seconds += self.last_run_seconds
+        if report is not None and progress is True:
+            sys.stderr.write("\n")
+        return {name: records[j] for j, name in enumerate(self.probes)}
+
+    # -- internals -----------------------------------------------------------------------
+    def _allocate(self, n: int):
+        records, offsets = [], []
+        for name in self.probes:
+            dec = self.plan.blocks[name].decimation
+            first = -(-self.k // dec)
+            last = -(-(self.k + n) // dec)
+            w = self.plan.probe_width[name]
+            m = last - first
+            records.append(np.zeros(m if w == 1 else (m, w)))
+            offsets.append(first if dec > 1 else self.k)
+        return records, offsets
+
+    def _arguments(self, records, offsets) -> list:
+        args: list = []
+        for name in self.order:
+            args.append(tuple(self._params[name].values()))
+            args.append(tuple(self._state[name].values()))
+        for rec, off in zip(records, offsets, strict=True):
+            args += [rec, off]
+        return args
+
+    def _restore(self, snapshot) -> None:
+        for b, s in snapshot.items():
+            for k, v in s.items():
+                np.copyto(self._state[b][k], v)
+
+    def _raise_non_finite(self, m: int, args) -> None:
+        i, b, p = self._compiled.locate(m, self.k, *args)
+        if i < 0:  # pragma: no cover - the fast loop and the locator disagree
+            raise NonFiniteError(
+                f"a non-finite value appeared between samples {self.k} and {self.k + m}"
+            )
+        name = self.order[b]
+        blk = self.blocks[name]
+        port = blk.outputs[p].name
+        raise NonFiniteError(
+            f"block '{name}' ({blk.kind}) produced a non-finite value (NaN or Inf) on output "
+            f"'{port}' at sample {self.k + i}; the simulation stopped there (its state is that of "
+            f"sample {self.k + i}). Check the block's parameters and inputs, or reset()."
+        )
+
+    def _check_name(self, name: str) -> None:
+        if name not in self.blocks:
+            raise KeyError(f"no block named '{name}' (blocks: {', '.join(self.blocks)})")
+
+    def __repr__(self) -> str:
+        return f"Simulation({len(self.order)} blocks, {len(self.probes)} probes, k={self.k})"
+
+
+def _progress_printer(total: int) -> Callable[[int, int], None]:
+    t0 = time.perf_counter()
+
+    def report(done: int, n: int) -> None:
+        frac = done / max(n, 1)
+        bar = "#" * int(30 * frac)
+        dt = time.perf_counter() - t0
+        rate = done / dt if dt > 0 else 0.0
+        sys.stderr.write(f"\r[{bar:<30}] {done:>10,}/{n:,} samples  {rate / 1e6:6.2f} M/s")
+        sys.stderr.flush()
+
+    return report
