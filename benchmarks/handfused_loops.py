@@ -75,11 +75,12 @@ def bank_rls(
                     s += Pm[i, j] * phi[j]
                 Pphi[i] = s
                 den += phi[i] * s
-            if den < 1e-12:
-                den = 1e-12
-            inv = 1.0 / den
+            if not den > 1e-300:
+                continue
+            g = e / den
             for i in range(n):
-                th[i] += Pphi[i] * e * inv
+                th[i] += Pphi[i] * g
+            inv = 1.0 / den
             il = 1.0 / lam
             for i in range(n):
                 for j in range(i, n):

@@ -2,11 +2,15 @@
 
 from .arithmetic import Gain, Sum
 from .base import Block, BlockError, Port, kernel
+from .excitation import Excitation
+from .feedforward import FilteredReference, FxRLSController
 from .fir import FIR, FIRBank
+from .identification import SubbandIdentifier
 from .iir import IIR
 from .probe import Probe
 from .rls import RLS
 from .routing import Delay, Demux, Mux, TappedDelay
+from .scheduling import RegionScheduler
 from .sources import ArraySource, Constant, Sine, WhiteNoise
 from .statespace import StateSpace
 
@@ -31,4 +35,9 @@ __all__ = [
     "StateSpace",
     "RLS",
     "Probe",
+    "SubbandIdentifier",
+    "FilteredReference",
+    "FxRLSController",
+    "RegionScheduler",
+    "Excitation",
 ]

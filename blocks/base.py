@@ -20,7 +20,7 @@ modify (copy an adaptive vector into an ``*_out`` buffer in the output kernel), 
 modifies the arrays it receives. A block with ``packed_outputs = True`` returns one 1-D array
 holding all its outputs concatenated; the compiler slices it into ports. A block with
 ``packed_inputs = True`` (a variable number of inputs, e.g. ``Sum``) receives its inputs as one
-tuple argument instead of one argument per port.
+tuple argument instead of one argument per port (a kernel that gets no inputs gets no tuple).
 
 At each sample the compiled graph evaluates every output kernel in topological order of the
 feedthrough graph, then every update kernel (Simulink semantics). A new block is one class in one
@@ -40,13 +40,22 @@ import numpy as np
 from numba import njit
 
 
-def kernel(fn: Callable) -> Callable:
-    """Decorate a block kernel: cached, no reference counting, inlined into the graph loop.
+def kernel(fn: Callable | None = None, *, inline: bool = True) -> Callable:
+    """Decorate a block kernel: cached, no reference counting.
 
-    Numba's inliner does not take ``*args``; such kernels are left to LLVM to inline.
+    Small kernels are inlined into the graph loop at Numba IR level (``inline=True``), so that
+    their values stay in registers; heavy kernels (``@kernel(inline=False)``) are compiled and
+    cached once on their own, which keeps a large graph's compile time short. Numba's inliner
+    does not take ``*args``; such kernels are never inlined.
     """
-    star = any(p.kind is p.VAR_POSITIONAL for p in inspect.signature(fn).parameters.values())
-    return njit(cache=True, _nrt=False, inline="never" if star else "always")(fn)
+
+    def wrap(f: Callable) -> Callable:
+        params = inspect.signature(f).parameters.values()
+        star = any(p.kind is p.VAR_POSITIONAL for p in params)
+        mode = "always" if inline and not star else "never"
+        return njit(cache=True, _nrt=False, inline=mode)(f)
+
+    return wrap if fn is None else wrap(fn)
 
 
 class BlockError(ValueError):

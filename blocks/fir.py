@@ -68,30 +68,64 @@ class FIR(Block):
 
 
 @kernel
+def _bank_rows(H, line, h, u, y, m0, m1):
+    # Up to four bands at once in independent register accumulators; each band still sums its
+    # taps in the order j = 0, 1, ... (bit-identical to filtering one band at a time).
+    L = H.shape[1]
+    if m1 - m0 == 4:
+        a0 = H[m0, 0] * u
+        a1 = H[m0 + 1, 0] * u
+        a2 = H[m0 + 2, 0] * u
+        a3 = H[m0 + 3, 0] * u
+        for j in range(1, L):
+            x = line[h + j - 1]
+            a0 += H[m0, j] * x
+            a1 += H[m0 + 1, j] * x
+            a2 += H[m0 + 2, j] * x
+            a3 += H[m0 + 3, j] * x
+        y[m0], y[m0 + 1], y[m0 + 2], y[m0 + 3] = a0, a1, a2, a3
+    elif m1 - m0 == 2:
+        a0 = H[m0, 0] * u
+        a1 = H[m0 + 1, 0] * u
+        for j in range(1, L):
+            x = line[h + j - 1]
+            a0 += H[m0, j] * x
+            a1 += H[m0 + 1, j] * x
+        y[m0], y[m0 + 1] = a0, a1
+    else:
+        for m in range(m0, m1):
+            a0 = H[m, 0] * u
+            for j in range(1, L):
+                a0 += H[m, j] * line[h + j - 1]
+            y[m] = a0
+
+
+@kernel
+def _bank_all(H, line, h, u, y):
+    B = H.shape[0]
+    m = 0
+    while B - m >= 4:
+        _bank_rows(H, line, h, u, y, m, m + 4)
+        m += 4
+    if B - m >= 2:
+        _bank_rows(H, line, h, u, y, m, m + 2)
+        m += 2
+    if m < B:
+        _bank_rows(H, line, h, u, y, m, B)
+
+
+@kernel
 def _bank_output(k, p, s, u):
-    H = p[0]
-    line = s[0]
-    h = s[1][0]
     y = s[2]
-    for m in range(H.shape[0]):
-        acc = H[m, 0] * u
-        for j in range(1, H.shape[1]):
-            acc += H[m, j] * line[h + j - 1]
-        y[m] = acc
+    _bank_all(p[0], s[0], s[1][0], u, y)
     return (y,)
 
 
 @kernel
 def _bank_output_delayed(k, p, s):
-    H = p[0]
-    line = s[0]
-    h = s[1][0]
+    # H[:, 0] == 0 for every band, so the current input does not matter
     y = s[2]
-    for m in range(H.shape[0]):
-        acc = 0.0
-        for j in range(1, H.shape[1]):
-            acc += H[m, j] * line[h + j - 1]
-        y[m] = acc
+    _bank_all(p[0], s[0], s[1][0], 0.0, y)
     return (y,)
 
 
@@ -111,8 +145,9 @@ class FIRBank(Block):
         ft = bool(np.any(H[:, 0] != 0.0))
         self.output_kernel = _bank_output if ft else _bank_output_delayed
         self.update_kernel = _line_update
-        self.packed_outputs = not vector
         B = H.shape[0]
+        # packed slicing turns a single band's 1-element buffer into the float a width-1 port needs
+        self.packed_outputs = not vector or B == 1
         outputs = [Port("out", B)] if vector else [Port(f"out{m}", 1) for m in range(B)]
         state = _line_state(H.shape[1])
         state["out"] = np.zeros(B)

@@ -291,7 +291,8 @@ def _zpk_to_sos(z, p, k: float, delays: int, pad: int | None = None) -> np.ndarr
 
 def _zoh_mode(f_hz: float, zeta: float, gain: float, *, fs: float) -> np.ndarray:
     w = 2 * np.pi * f_hz
-    num, den = [0.0, 0.0, gain], [1.0, 2 * zeta * w, w * w]
+    # num = [gain], not [0, 0, gain]: leading zeros make scipy warn BadCoefficients (same result)
+    num, den = [gain], [1.0, 2 * zeta * w, w * w]
     bd, ad, _ = signal.cont2discrete((num, den), 1.0 / fs, method="zoh")
     bd = np.atleast_1d(np.squeeze(bd))
     bd = np.concatenate([np.zeros(3 - bd.size), bd]) if bd.size < 3 else bd[-3:]

@@ -7,12 +7,16 @@ import numpy as np
 from .base import Block, Port, fail, float_array, kernel, positive_float, whole
 from .values import as_array
 
-_DEN_FLOOR = 1e-12
+_DEN_FLOOR = 1e-300
 
 
-@kernel
+@kernel(inline=False)
 def rls_step(theta, P, phi, e, lam, trace_max, Pphi):
-    """One symmetric RLS update in place (``e`` is the a-priori error); returns trace(P)."""
+    """One symmetric RLS update in place (``e`` is the a-priori error); returns trace(P).
+
+    The step is skipped (and -1.0 returned) when the denominator is not above 1e-300, which
+    only happens if P has lost positive definiteness or phi is not finite.
+    """
     n = theta.shape[0]
     den = lam
     for i in range(n):
@@ -21,11 +25,12 @@ def rls_step(theta, P, phi, e, lam, trace_max, Pphi):
             acc += P[i, j] * phi[j]
         Pphi[i] = acc
         den += phi[i] * acc
-    if den < _DEN_FLOOR:
-        den = _DEN_FLOOR
-    inv = 1.0 / den
+    if not den > _DEN_FLOOR:
+        return -1.0
+    g = e / den
     for i in range(n):
-        theta[i] += Pphi[i] * e * inv
+        theta[i] += Pphi[i] * g
+    inv = 1.0 / den
     il = 1.0 / lam
     tr = 0.0
     for i in range(n):
@@ -87,7 +92,8 @@ class RLS(Block):
         theta(k) = theta(k-1) + g(k) e(k)
         P(k)     = (P(k-1) - g(k) phi^T(k) P(k-1)) / lambda      (kept exactly symmetric)
 
-    and ``P`` scaled down whenever ``trace(P) > trace_max``; the denominator is floored at 1e-12.
+    and ``P`` scaled down whenever ``trace(P) > trace_max``; a step whose denominator is not
+    above 1e-300 (P no longer positive definite, or a non-finite phi) is skipped.
 
     Ports: inputs ``phi`` (width n, feedthrough), ``target`` (feedthrough), and with
     ``gated=True`` ``enable`` (adapts when > 0.5, else holds; no feedthrough); outputs ``theta``
@@ -116,6 +122,8 @@ class RLS(Block):
             P0 = np.eye(n) * float(P0)
         elif P0.shape != (n, n) or not np.allclose(P0, P0.T):
             raise fail(self, "p0", f"a symmetric ({n}, {n}) matrix", P0.shape)
+        elif np.linalg.eigvalsh(P0).min() <= 0:
+            raise fail(self, "p0", "a positive-definite matrix", np.linalg.eigvalsh(P0))
         tmax = np.inf if trace_max is None else positive_float(self, "trace_max", trace_max)
         th = np.zeros(n) if theta0 is None else float_array(self, "theta0", theta0, ndim=1)
         if th.shape != (n,):

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import literal_unroll
+from numba import literal_unroll, njit
 
 from .base import Block, Port, fail, kernel, whole
 from .values import put
@@ -114,7 +114,11 @@ class TappedDelay(Block):
     def __init__(self, n: int, *, include_current: bool = True, fs=None) -> None:
         self.n = whole(self, "n", n, 2 if include_current else 1)
         self.include_current = bool(include_current)
-        self.output_kernel = _taps_output if include_current else _taps_output_delayed
+        if include_current:
+            self.output_kernel = _taps_output
+        else:
+            # a width-1 port carries a float, not a 1-element array
+            self.output_kernel = _taps_output_delayed if self.n > 1 else _taps_output_delayed1
         m = self.n - 1 if include_current else self.n
         super().__init__(
             inputs=[Port("in", 1, feedthrough=self.include_current)],
@@ -139,6 +143,13 @@ def _taps_output_delayed(k, p, s):
 
 
 @kernel
+def _taps_output_delayed1(k, p, s):
+    return (s[0][s[1][0]],)
+
+
+# Not @kernel: literal_unroll fails inside Numba's untyped inliner ("Invalid use of
+# literal_unroll with a function argument"), so this kernel is a plain (non-inlined) cached njit.
+@njit(cache=True, _nrt=False)
 def _mux_output(k, p, s, u):
     y = s[0]
     i = 0
@@ -159,6 +170,8 @@ class Mux(Block):
 
     def __init__(self, widths=(1, 1), *, fs=None) -> None:
         ws = _widths(self, widths)
+        if sum(ws) < 2:
+            raise fail(self, "widths", "widths adding up to at least 2", widths)
         super().__init__(
             inputs=[Port(f"in{j}", w) for j, w in enumerate(ws)],
             outputs=[Port("out", sum(ws))],

@@ -91,11 +91,15 @@ class StateSpace(Block):
         n = A.shape[0]
         if A.shape != (n, n):
             raise fail(self, "A", "a square matrix", A.shape)
-        B = float_array(self, "B", B).reshape(n, -1) if np.size(B) else None
-        if B is None:
+        if not np.size(B):
             raise fail(self, "B", f"a matrix with {n} rows", B)
+        B = float_array(self, "B", B)
+        if B.ndim < 2 and B.size == n:  # a scalar (n = 1) or a vector of length n: one input
+            B = B.reshape(n, 1)
+        if B.ndim != 2 or B.shape[0] != n:
+            raise fail(self, "B", f"a matrix with {n} rows", B.shape)
         C = np.atleast_2d(float_array(self, "C", C))
-        if C.shape[1] != n:
+        if C.ndim != 2 or C.shape[1] != n:
             raise fail(self, "C", f"a matrix with {n} columns", C.shape)
         m, q = B.shape[1], C.shape[0]
         D = np.zeros((q, m)) if D is None else np.atleast_2d(float_array(self, "D", D))

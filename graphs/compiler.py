@@ -77,7 +77,7 @@ def generate(plan: Plan) -> tuple[str, list[str], list[str], list[tuple[str, str
         vals = [
             var[plan.driver[(n, p.name)]] for p in blocks[n].inputs if p.feedthrough or not only_ft
         ]
-        if blocks[n].packed_inputs:
+        if blocks[n].packed_inputs and vals:
             return ["(" + "".join(v + ", " for v in vals) + ")"]
         return vals
 

@@ -1,0 +1,140 @@
+"""Subband plant identification: the SubbandIdentifier block (the paper's eq. error:ap - sys:fs)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Block, Port, fail, float_array, kernel, positive_float, whole
+from .lines import line_push, line_state
+from .rls import rls_step
+
+
+@kernel
+def _regressor(s, a_now):
+    # phi_S(k) = [e_i(k-1..k-nA), u_i(k-1..k-nB), a_i(k..k-nM+1)]
+    el, eh, ul, uh, al, ah, phi, dims = s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9]
+    nA, nB, nM = dims[0], dims[1], dims[2]
+    for j in range(nA):
+        phi[j] = el[eh[0] + j]
+    for j in range(nB):
+        phi[nA + j] = ul[uh[0] + j]
+    phi[nA + nB] = a_now
+    for j in range(nM - 1):
+        phi[nA + nB + 1 + j] = al[ah[0] + j]
+    return phi
+
+
+@kernel
+def _ident_output(k, p, s, e, a):
+    theta = s[0]
+    phi = _regressor(s, a)
+    out = s[10]
+    acc = 0.0
+    for i in range(theta.shape[0]):
+        acc += theta[i] * phi[i]
+        out[i] = theta[i]
+    return (out, e - acc)
+
+
+@kernel
+def _ident_update(k, p, s, e, u, a, enable):
+    theta = s[0]
+    if enable > 0.5:
+        phi = _regressor(s, a)
+        acc = 0.0
+        for i in range(theta.shape[0]):
+            acc += theta[i] * phi[i]
+        rls_step(theta, s[1], phi, e - acc, p[0][0], p[0][1], s[11])
+    line_push(s[2], s[3], e)
+    line_push(s[4], s[5], u)
+    line_push(s[6], s[7], a)
+
+
+class SubbandIdentifier(Block):
+    """RLS identification of a region's ARX model with a disturbance term.
+
+    Model (the paper's eq. suberror with R = B/A)::
+
+        e_i(k) = theta_A^T [e_i(k-1) .. e_i(k-nA)] + theta_B^T [u_i(k-1) .. u_i(k-nB)]
+               + theta_M^T [a_i(k) .. a_i(k-nM+1)] + m(k)
+
+    so that ``R_hat_i(z) = B(z^-1) / A(z^-1)``, ``A = 1 - sum_j theta_A,j z^-j``,
+    ``B = sum_j theta_B,j z^-j``, and M is the causal part of P / S_D. theta is adapted by
+    :func:`~freqsep.blocks.rls.rls_step` (eq. sys:ap - sys:fs: forgetting factor lambda_S,
+    symmetric covariance update, trace(P) bounded by ``trace_max``) while ``enable > 0.5``;
+    ``u_i`` is the region's share of the actuator injection u = u_A + u_E.
+
+    Ports: inputs ``e`` (e_i, feedthrough), ``u`` (u_i, no feedthrough), ``a`` (a_i,
+    feedthrough), ``enable`` (no feedthrough); outputs ``theta`` ([theta_A, theta_B, theta_M] at
+    k-1, width nA+nB+nM) and ``error`` (the a-priori error eps_i(k)).
+    """
+
+    output_kernel = _ident_output
+    update_kernel = _ident_update
+
+    def __init__(
+        self,
+        n_a: int = 5,
+        n_b: int = 5,
+        n_m: int = 6,
+        *,
+        lam: float = 0.99999,
+        p0: float = 1e3,
+        trace_max: float | None = 1e6,
+        theta0=None,
+        fs=None,
+    ) -> None:
+        self.n_a = whole(self, "n_a", n_a, 1)
+        self.n_b = whole(self, "n_b", n_b, 1)
+        self.n_m = whole(self, "n_m", n_m, 1)
+        lam = positive_float(self, "lam", lam)
+        if lam > 1.0:
+            raise fail(self, "lam", "in (0, 1]", lam)
+        p0 = positive_float(self, "p0", p0)
+        tmax = np.inf if trace_max is None else positive_float(self, "trace_max", trace_max)
+        n = self.n_a + self.n_b + self.n_m
+        th = np.zeros(n) if theta0 is None else float_array(self, "theta0", theta0, ndim=1)
+        if th.shape != (n,):
+            raise fail(self, "theta0", f"a vector of length {n}", th.shape)
+        el, eh = line_state(self.n_a)
+        ul, uh = line_state(self.n_b)
+        al, ah = line_state(self.n_m - 1)
+        super().__init__(
+            inputs=[
+                Port("e", 1),
+                Port("u", 1, feedthrough=False),
+                Port("a", 1),
+                Port("enable", 1, feedthrough=False),
+            ],
+            outputs=[Port("theta", n), Port("error", 1)],
+            params={"settings": np.array([lam, tmax])},
+            state={
+                "theta": th.copy(),
+                "P": np.eye(n) * p0,
+                "e_line": el,
+                "e_head": eh,
+                "u_line": ul,
+                "u_head": uh,
+                "a_line": al,
+                "a_head": ah,
+                "phi": np.zeros(n),
+                "dims": np.array([self.n_a, self.n_b, self.n_m], dtype=np.int64),
+                "theta_out": np.zeros(n),
+                "Pphi": np.zeros(n),
+            },
+            fs=fs,
+        )
+
+    def split(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(theta_A, theta_B, theta_M)`` from a parameter vector."""
+        theta = np.asarray(theta)
+        return (
+            theta[..., : self.n_a],
+            theta[..., self.n_a : self.n_a + self.n_b],
+            theta[..., self.n_a + self.n_b :],
+        )
+
+    def model_ba(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(b, a)`` of R_hat = B/A in ascending powers of z^-1 (``lfilter`` convention)."""
+        tA, tB, _ = self.split(theta)
+        return np.concatenate([[0.0], tB]), np.concatenate([[1.0], -tA])

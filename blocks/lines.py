@@ -1,0 +1,25 @@
+"""Delay-line helpers shared by kernels: a ring of the last n samples stored twice, so that
+``line[h : h + n]`` is always the contiguous window ``[x(k-1), x(k-2), ..., x(k-n)]``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import kernel
+
+
+def line_state(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """A zero line of ``n`` past samples and its head index."""
+    return np.zeros(2 * max(n, 1)), np.zeros(1, dtype=np.int64)
+
+
+@kernel
+def line_push(line, head, x):
+    """Push ``x`` as the newest sample; afterwards ``line[head[0]]`` is ``x``."""
+    n = line.shape[0] // 2
+    h = head[0] - 1
+    if h < 0:
+        h += n
+    line[h] = x
+    line[h + n] = x
+    head[0] = h

@@ -1,0 +1,192 @@
+"""RegionScheduler: the paper's Algorithm 1 (FREQ_SEPA), one region adapting at a time."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Block, Port, fail, finite_float, kernel, whole
+from .values import as_array
+
+SEQUENTIAL, SIMULTANEOUS = 0, 1
+
+
+@kernel
+def _sched_output(k, p, s):
+    # packed: identify_0..N-1, adapt_0..N-1, level_0..A-1, region
+    act, gain, flags = p[0], p[1], p[2]
+    st, out = s[0], s[3]
+    n = act.shape[0]
+    n_act = out.shape[0] - 2 * n - 1
+    r, phase = st[0], st[1]
+    idc, edc, mode = flags[0], flags[1], flags[2]
+    for i in range(out.shape[0]):
+        out[i] = 0.0
+    if r < n:
+        ident = phase == 0 or idc == 1
+        excite = phase == 0 or edc == 1
+        for i in range(n):
+            if mode == SIMULTANEOUS or i == r:
+                if ident:
+                    out[i] = 1.0
+                if phase == 1:
+                    out[n + i] = 1.0
+                if excite:
+                    c = act[i]
+                    if gain[i] > out[2 * n + c]:
+                        out[2 * n + c] = gain[i]
+    out[2 * n + n_act] = r
+    return (out,)
+
+
+@kernel
+def _relative_change(theta, snap, tmp):
+    v = as_array(theta, tmp)
+    num = 0.0
+    nrm = 0.0
+    for j in range(v.shape[0]):
+        num += (v[j] - snap[j]) ** 2
+        nrm += v[j] ** 2
+        snap[j] = v[j]
+    return num, nrm
+
+
+@kernel
+def _sched_update(k, p, s, thetas):
+    act, times, flags, tol = p[0], p[3], p[2], p[4][0]
+    st, snaps, events, tmp = s[0], s[1], s[2], s[4]
+    n = act.shape[0]
+    r = st[0]
+    if r >= n:
+        return
+    warmup, min_dwell, max_dwell, every = times[0], times[1], times[2], times[3]
+    mode = flags[2]
+    st[2] += 1
+    t = st[2]
+    lo = 0 if mode == SIMULTANEOUS else r
+    hi = n if mode == SIMULTANEOUS else r + 1
+    if st[1] == 0:
+        if t >= warmup:
+            st[1] = 1
+            st[2] = 0
+            for i in range(lo, hi):
+                events[i, 0] = k + 1
+                v = as_array(thetas[i], tmp)
+                for j in range(v.shape[0]):
+                    snaps[i, j] = v[j]
+        return
+    done = t >= max_dwell
+    if t % every == 0:
+        converged = t >= min_dwell
+        for i in range(lo, hi):
+            num, nrm = _relative_change(thetas[i], snaps[i], tmp)
+            if not (num <= tol * tol * nrm and nrm > 0.0):
+                converged = False
+        if converged:
+            done = True
+    if done:
+        for i in range(lo, hi):
+            events[i, 1] = k + 1
+        st[0] = r + 1 if mode != SIMULTANEOUS else n
+        st[1] = 0
+        st[2] = 0
+
+
+class RegionScheduler(Block):
+    """Region-by-region schedule of FREQ_SEPA (the paper's Algorithm 1).
+
+    Region r starts in phase 0, *identify*: its identifier adapts and the excitation of its
+    actuator is on (level ``excitation[r]``), its controller holds. After ``warmup`` samples it
+    enters phase 1, *control*: its FxRLS controller adapts (the identifier keeps adapting only
+    with ``identify_during_control``, the excitation stays on only with
+    ``excite_during_control``). Every ``check_every`` samples of phase 1 the relative change
+    ``||theta_Q(k) - theta_Q(k - check_every)|| / ||theta_Q(k)||`` of the controller (as seen on
+    its ``theta`` output) is compared with ``tol``; the region has converged when it is below
+    ``tol`` and at least ``min_dwell`` samples of phase 1 have passed, and is stopped anyway
+    after ``max_dwell``. Then R_hat_r and W_r freeze (the controller keeps running) and region
+    r + 1 begins; after the last region nothing adapts and the excitation is off. Decisions at
+    sample k take effect at k + 1. ``mode="simultaneous"`` runs every region's phases at once
+    (each actuator excited at the largest level of its regions) and stops when all converged.
+
+    Ports: inputs ``theta0`` .. ``theta{N-1}`` (the controllers' theta, no feedthrough);
+    outputs ``identify0..N-1``, ``adapt0..N-1`` (1.0 / 0.0), ``level0..A-1`` (excitation level
+    per actuator) and ``region`` (the active region, N when done). The state ``events``
+    (N x 2) holds, per region, the sample where phase 1 began and where it froze (-1: never).
+    """
+
+    output_kernel = _sched_output
+    update_kernel = _sched_update
+    packed_outputs = True
+    packed_inputs = True
+
+    def __init__(
+        self,
+        region_actuator,
+        excitation,
+        *,
+        n_q: int = 4,
+        n_actuators: int | None = None,
+        warmup: int = 100_000,
+        min_dwell: int = 150_000,
+        max_dwell: int = 350_000,
+        check_every: int = 20_000,
+        tol: float = 0.01,
+        identify_during_control: bool = False,
+        excite_during_control: bool = False,
+        mode: str = "sequential",
+        fs=None,
+    ) -> None:
+        act = np.asarray(region_actuator)
+        if act.ndim != 1 or act.size == 0 or not np.issubdtype(act.dtype, np.integer):
+            raise fail(self, "region_actuator", "a sequence of actuator indices", region_actuator)
+        n = act.size
+        n_act = (
+            int(act.max()) + 1
+            if n_actuators is None
+            else whole(self, "n_actuators", n_actuators, 1)
+        )
+        if act.min() < 0 or act.max() >= n_act:
+            raise fail(self, "region_actuator", f"indices in 0..{n_act - 1}", region_actuator)
+        gain = np.asarray(excitation, dtype=float)
+        if gain.shape != (n,) or np.any(gain < 0) or not np.all(np.isfinite(gain)):
+            raise fail(self, "excitation", f"{n} levels >= 0 (one per region)", excitation)
+        times = [
+            whole(self, "warmup", warmup, 1),
+            whole(self, "min_dwell", min_dwell, 0),
+            whole(self, "max_dwell", max_dwell, 1),
+            whole(self, "check_every", check_every, 1),
+        ]
+        tol = finite_float(self, "tol", tol)
+        if tol <= 0:
+            raise fail(self, "tol", "a number > 0", tol)
+        if mode not in ("sequential", "simultaneous"):
+            raise fail(self, "mode", "'sequential' or 'simultaneous'", mode)
+        self.n_q = whole(self, "n_q", n_q, 1)
+        self.region_actuator = act.astype(np.int64)
+        self.mode = mode
+        flags = [
+            int(bool(identify_during_control)),
+            int(bool(excite_during_control)),
+            SIMULTANEOUS if mode == "simultaneous" else SEQUENTIAL,
+        ]
+        super().__init__(
+            inputs=[Port(f"theta{i}", self.n_q, feedthrough=False) for i in range(n)],
+            outputs=[Port(f"identify{i}", 1) for i in range(n)]
+            + [Port(f"adapt{i}", 1) for i in range(n)]
+            + [Port(f"level{c}", 1) for c in range(n_act)]
+            + [Port("region", 1)],
+            params={
+                "actuator": self.region_actuator,
+                "excitation": gain,
+                "flags": np.array(flags, dtype=np.int64),
+                "times": np.array(times, dtype=np.int64),
+                "tol": np.array([tol]),
+            },
+            state={
+                "status": np.zeros(3, dtype=np.int64),
+                "snapshot": np.zeros((n, self.n_q)),
+                "events": np.full((n, 2), -1, dtype=np.int64),
+                "out": np.zeros(2 * n + n_act + 1),
+                "tmp": np.zeros(1),
+            },
+            fs=fs,
+        )

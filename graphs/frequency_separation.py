@@ -1,0 +1,200 @@
+"""Builder of the FREQ_SEPA diagram (the paper's Fig. 2 and Fig. 4) from a :class:`FreqSepSpec`.
+
+Blocks (names in the graph)::
+
+    a, d              ArraySource: accelerometer a = S_D vib, PES without feed-forward d = P vib + n
+    bank_a            FIRBank of the region filters H_i on a          -> a_i
+    ctrl{i}           FxRLSController W_i                              -> u_Qi
+    exc:{act}         Excitation u_E of the actuator
+    u:{act}           Sum  u_act = u_E + sum of the actuator's u_Qi
+    R:{act}           the true plant R_act (IIR / StateSpace)
+    e                 Sum  e = d + sum_act R_act u_act                 (the PES)
+    bank_e            FIRBank on e                                     -> e_i
+    bank_u:{act}      FIRBank on u_act (rows of the actuator's regions) -> u_i
+    ident{i}          SubbandIdentifier (R_hat_i, M_i)
+    xref{i}           FilteredReference x_i = R_hat_i a_i
+    scheduler         RegionScheduler (Algorithm 1)
+    probes            pes, u:{act}, region, theta_q{i}, theta_s{i}
+
+Every block of a role can be replaced through ``spec.blocks`` without editing this module.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import blocks
+from ..library import lti
+from ..library.filterbank import cosine_modulated_bank
+from .graph import Graph
+from .spec import FreqSepSpec, SpecError, check_spec, region_bands
+
+
+@dataclass
+class FreqSepGraph:
+    """The built graph and what the evaluation needs to read its results."""
+
+    graph: Graph
+    spec: FreqSepSpec
+    filters: np.ndarray
+    edges_hz: list[tuple[float, float]]
+    region_actuator: list[int]
+    error_delay: int
+
+
+def region_filters(spec: FreqSepSpec) -> tuple[np.ndarray, list[tuple[float, float]]]:
+    """The regions' analysis filters (regions x taps) and their band edges in Hz."""
+    n_bands, cover, edges = region_bands(spec)
+    bank = cosine_modulated_bank(n_bands, spec.bank_taps)
+    return np.array([bank[c].sum(axis=0) for c in cover]), edges
+
+
+def plant_block(model, fs: float):
+    """A freqsep block of the model; a transfer function runs in direct form (``lfilter``)."""
+    m = lti.as_model(model, fs=fs)
+    if isinstance(m, lti.DiscreteTF):
+        return blocks.IIR.from_tf(m.num, m.den, fs=fs, form="direct")
+    return m.to_block()
+
+
+def frequency_separation(
+    spec: FreqSepSpec,
+    a: np.ndarray,
+    d: np.ndarray,
+    *,
+    excitation: np.ndarray | None = None,
+) -> FreqSepGraph:
+    """Build the FREQ_SEPA graph for ``spec`` driven by the signals ``a`` and ``d``.
+
+    ``a`` is the accelerometer signal (S_D vib), ``d`` the PES without feed-forward
+    (P vib + n). ``excitation``: a unit white sequence for the excitation (default: drawn from
+    ``spec.seed``).
+    """
+    check_spec(spec)
+    a = np.asarray(a, dtype=float)
+    d = np.asarray(d, dtype=float)
+    if a.ndim != 1 or a.shape != d.shape:
+        raise SpecError(f"signals: a and d must be 1-D of equal length, got {a.shape}, {d.shape}")
+    H, edges = region_filters(spec)
+    n_reg, L = H.shape
+    acts = spec.actuator_names
+    ract = spec.region_actuator_index()
+    sched = spec.schedule
+    delay = (L - 1) // 2 if sched.error == "subband" else 0
+    factories = dict(spec.blocks)
+    unknown = set(factories) - {"identifier", "reference", "controller", "scheduler", "excitation"}
+    if unknown:
+        raise SpecError(
+            f"blocks: unknown role(s) {sorted(unknown)}; roles are identifier, reference, "
+            "controller, scheduler, excitation"
+        )
+
+    g = Graph(fs=spec.fs, name=spec.name)
+    g.add("a", blocks.ArraySource(a))
+    g.add("d", blocks.ArraySource(d))
+    g.add("bank_a", blocks.FIRBank(H))
+    g.connect("a", "bank_a")
+    g.add("bank_e", blocks.FIRBank(H))
+
+    n_q = spec.regions[0].n_q
+    if any(r.n_q != n_q for r in spec.regions):
+        raise SpecError("regions.n_q: every region must have the same n_q (the scheduler's input)")
+    if "scheduler" in factories:
+        scheduler = factories["scheduler"](spec)
+    else:
+        scheduler = blocks.RegionScheduler(
+            ract,
+            [r.excitation for r in spec.regions],
+            n_q=n_q,
+            n_actuators=len(acts),
+            warmup=sched.warmup,
+            min_dwell=sched.min_dwell,
+            max_dwell=sched.max_dwell,
+            check_every=sched.check_every,
+            tol=sched.tol,
+            identify_during_control=sched.identify_during_control,
+            excite_during_control=sched.excite_during_control,
+            mode=sched.mode,
+        )
+    g.add("scheduler", scheduler)
+
+    rng = np.random.default_rng(spec.seed + 7919)
+    w = rng.standard_normal(a.size) if excitation is None else np.asarray(excitation, float)
+    e_inputs = ["d"]
+    for c, act in enumerate(acts):
+        mine = [i for i in range(n_reg) if ract[i] == c]
+        if "excitation" in factories:
+            exc = factories["excitation"](spec, act)
+        else:
+            taps = H if sched.band_limited_excitation else None
+            exc = blocks.Excitation(sequence=w, taps=taps)
+        g.add(f"exc:{act}", exc)
+        g.connect(f"scheduler.level{c}", f"exc:{act}.level")
+        g.connect("scheduler.region", f"exc:{act}.band")
+        g.add(f"u:{act}", blocks.Sum("+" * (1 + len(mine))))
+        g.connect(f"exc:{act}", f"u:{act}.in0")
+        g.add(f"R:{act}", plant_block(spec.actuators[act], spec.fs))
+        g.connect(f"u:{act}", f"R:{act}")
+        e_inputs.append(f"R:{act}")
+        if mine:
+            g.add(f"bank_u:{act}", blocks.FIRBank(H[mine]))
+            g.connect(f"u:{act}", f"bank_u:{act}")
+        for j, i in enumerate(mine):
+            _add_region(g, spec, i, act, j, delay, factories)
+            g.connect(f"ctrl{i}.u", f"u:{act}.in{j + 1}")
+    g.add("e", blocks.Sum("+" * len(e_inputs)))
+    for j, src in enumerate(e_inputs):
+        g.connect(src, f"e.in{j}")
+    g.connect("e", "bank_e")
+
+    dec = spec.record_every
+    g.add("pes", blocks.Probe())
+    g.connect("e", "pes")
+    g.add("region", blocks.Probe(decimation=dec))
+    g.connect("scheduler.region", "region")
+    for act in acts:
+        g.add(f"probe_u:{act}", blocks.Probe())
+        g.connect(f"u:{act}", f"probe_u:{act}")
+    for i in range(n_reg):
+        g.add(f"theta_q{i}", blocks.Probe(decimation=dec))
+        g.connect(f"ctrl{i}.theta", f"theta_q{i}")
+        g.add(f"theta_s{i}", blocks.Probe(decimation=dec))
+        g.connect(f"ident{i}.theta", f"theta_s{i}")
+        g.connect(f"ctrl{i}.theta", f"scheduler.theta{i}")
+    return FreqSepGraph(g, spec, H, edges, ract, delay)
+
+
+def _add_region(g: Graph, spec: FreqSepSpec, i: int, act: str, j: int, delay: int, factories):
+    r = spec.regions[i]
+    if "identifier" in factories:
+        ident = factories["identifier"](r, i, spec)
+    else:
+        ident = blocks.SubbandIdentifier(
+            r.n_a, r.n_b, r.n_m, lam=r.lambda_s, p0=r.p0_s, trace_max=r.trace_max
+        )
+    if "reference" in factories:
+        xref = factories["reference"](r, i, spec)
+    else:
+        xref = blocks.FilteredReference(r.n_a, r.n_b, r.n_m)
+    if "controller" in factories:
+        ctrl = factories["controller"](r, i, spec)
+    else:
+        ctrl = blocks.FxRLSController(
+            r.n_q, lam=r.lambda_q, p0=r.p0_q, trace_max=r.trace_max, delay=delay
+        )
+    g.add(f"ident{i}", ident)
+    g.add(f"xref{i}", xref)
+    g.add(f"ctrl{i}", ctrl)
+    g.connect(f"bank_e.out{i}", f"ident{i}.e")
+    g.connect(f"bank_u:{act}.out{j}", f"ident{i}.u")
+    g.connect(f"bank_a.out{i}", f"ident{i}.a")
+    g.connect(f"scheduler.identify{i}", f"ident{i}.enable")
+    g.connect(f"bank_a.out{i}", f"xref{i}.a")
+    g.connect(f"ident{i}.theta", f"xref{i}.theta")
+    g.connect(f"bank_a.out{i}", f"ctrl{i}.a")
+    g.connect(f"xref{i}", f"ctrl{i}.x")
+    err = f"bank_e.out{i}" if spec.schedule.error == "subband" else "e"
+    g.connect(err, f"ctrl{i}.e")
+    g.connect(f"scheduler.adapt{i}", f"ctrl{i}.enable")
