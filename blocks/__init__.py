@@ -5,7 +5,7 @@ from .base import Block, BlockError, Port, kernel
 from .excitation import Excitation
 from .feedforward import FilteredReference, FxRLSController
 from .fir import FIR, FIRBank
-from .identification import SubbandIdentifier
+from .identification import NLMSIdentifier, SubbandIdentifier
 from .iir import IIR
 from .probe import Probe
 from .rls import RLS
@@ -36,6 +36,7 @@ __all__ = [
     "RLS",
     "Probe",
     "SubbandIdentifier",
+    "NLMSIdentifier",
     "FilteredReference",
     "FxRLSController",
     "RegionScheduler",

@@ -138,3 +138,40 @@ class SubbandIdentifier(Block):
         """``(b, a)`` of R_hat = B/A in ascending powers of z^-1 (``lfilter`` convention)."""
         tA, tB, _ = self.split(theta)
         return np.concatenate([[0.0], tB]), np.concatenate([[1.0], -tA])
+
+
+@kernel
+def _nlms_update(k, p, s, e, u, a, enable):
+    theta = s[0]
+    if enable > 0.5:
+        phi = _regressor(s, a)
+        acc = 0.0
+        nrm = p[0][1]
+        for i in range(theta.shape[0]):
+            acc += theta[i] * phi[i]
+            nrm += phi[i] * phi[i]
+        g = p[0][0] * (e - acc) / nrm
+        for i in range(theta.shape[0]):
+            theta[i] += g * phi[i]
+    line_push(s[2], s[3], e)
+    line_push(s[4], s[5], u)
+    line_push(s[6], s[7], a)
+
+
+class NLMSIdentifier(SubbandIdentifier):
+    """Drop-in variant of :class:`SubbandIdentifier` adapted by normalised LMS::
+
+        theta(k) = theta(k-1) + mu eps(k) phi_S(k) / (delta + phi_S^T(k) phi_S(k))
+
+    with the same regressor, ports and ``theta`` layout (no covariance). Cheaper per sample
+    (O(n) instead of O(n^2)) and slower to converge on coloured subband signals.
+    """
+
+    update_kernel = _nlms_update
+
+    def __init__(self, n_a=5, n_b=5, n_m=6, *, mu: float = 0.5, delta: float = 1e-9, fs=None):
+        super().__init__(n_a, n_b, n_m, fs=fs)
+        mu = positive_float(self, "mu", mu)
+        if mu >= 2.0:
+            raise fail(self, "mu", "in (0, 2)", mu)
+        self.params["settings"] = np.array([mu, positive_float(self, "delta", delta)])

@@ -9,7 +9,16 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
-from .base import Block, BlockError, Port, fail, float_array, kernel, positive_float
+from .base import (
+    Block,
+    BlockError,
+    Port,
+    fail,
+    finite_float,
+    float_array,
+    kernel,
+    positive_float,
+)
 
 _DELAY_SECTION = np.array([0.0, 1.0, 0.0, 1.0, 0.0, 0.0])
 
@@ -124,6 +133,7 @@ class IIR(Block):
                 kernels = (_cascade_output, _cascade_output_delayed, _cascade_update)
                 params = {"sos": sos}
             else:
+                direct = finite_float(self, "direct", direct)
                 ft = bool(direct != 0.0 or np.any(sos[:, 0] != 0.0))
                 kernels = (_parallel_output, _parallel_output_delayed, _parallel_update)
                 params = {"sos": sos, "direct": np.array([float(direct)])}
@@ -171,12 +181,13 @@ class IIR(Block):
     @classmethod
     def from_zpk(cls, z, p, k, *, fs: float | None = None) -> IIR:
         """``k prod(z - z_i) / prod(z - p_i)``; a relative degree r becomes r exact delays."""
-        z = np.atleast_1d(np.asarray(z, dtype=complex))
-        p = np.atleast_1d(np.asarray(p, dtype=complex))
+        z = _roots(cls.__name__, "z", z)
+        p = _roots(cls.__name__, "p", p)
+        k = finite_float(cls.__name__, "k", np.real(k))
         if z.size > p.size:
             raise fail(cls.__name__, "z", f"at most {p.size} zeros (a causal filter)", z.size)
         r = p.size - z.size
-        return cls(sos=_zpk_to_sos(z, p, float(np.real(k)), r), form="cascade", fs=fs)
+        return cls(sos=_zpk_to_sos(z, p, k, r), form="cascade", fs=fs)
 
     @classmethod
     def from_control(cls, sys, *, fs: float | None = None, form: str = "sos") -> IIR:
@@ -202,7 +213,7 @@ class IIR(Block):
         fs = positive_float(cls.__name__, "fs", fs)
         rows = []
         for i, m in enumerate(modes):
-            m = np.asarray(m, dtype=float).ravel()
+            m = float_array(cls.__name__, f"modes[{i}]", m).ravel()
             if m.size == 3:
                 rows.append(_zoh_mode(*m, fs=fs))
             elif m.size == 6:
@@ -226,6 +237,7 @@ class IIR(Block):
         fs = fs or self.fs
         if fs is None:
             raise BlockError("IIR.freqresp: give fs (the block has none)")
+        fs = positive_float("IIR.freqresp", "fs", fs)
         w = 2 * np.pi * np.asarray(f_hz, dtype=float) / fs
         if self.form == "direct":
             return signal.freqz(self.b, self.a, worN=w)[1]
@@ -238,6 +250,16 @@ class IIR(Block):
             hi = signal.freqz(row[:3], row[3:], worN=w)[1]
             h = h * hi if self.form == "cascade" else h + hi
         return h
+
+
+def _roots(kind: str, name: str, value) -> np.ndarray:
+    try:
+        r = np.atleast_1d(np.asarray(value, dtype=complex))
+    except (TypeError, ValueError):
+        raise fail(kind, name, "an array of complex numbers", value) from None
+    if r.ndim != 1 or not np.all(np.isfinite(r)):
+        raise fail(kind, name, "a 1-D array of finite complex numbers", value)
+    return r
 
 
 def _check_sos(sos) -> np.ndarray:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import literal_unroll, njit
 
-from .base import Block, Port, fail, kernel, whole
+from .base import Block, Port, fail, finite_float, kernel, whole
 from .values import put
 
 
@@ -59,6 +59,7 @@ class Delay(Block):
     def __init__(self, n: int = 1, *, width: int = 1, initial: float = 0.0, fs=None) -> None:
         self.n = whole(self, "n", n, 0)
         w = whole(self, "width", width, 1)
+        initial = finite_float(self, "initial", initial)
         if self.n == 0:
             self.output_kernel, self.update_kernel = _identity_output, _no_update
             state = {}

@@ -1,0 +1,112 @@
+"""The paper's loop: the FREQ_SEPA block graph against the hand-fused kernel, same signals."""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+from scipy import signal
+
+from .. import graphs
+from ..library import lti
+from . import handfused_paper as hp
+
+FS = 41_760.0
+
+
+def synthetic_paths(fs: float = FS):
+    """Low-order stand-ins with the paper's structure (b0 = 0 actuator paths), for machines
+    without the authors' Model.mat."""
+    def resonant(f_hz, zeta, gain, delay):
+        w = 2 * np.pi * f_hz / fs
+        r = np.exp(-zeta * w)
+        den = np.array([1.0, -2 * r * np.cos(w), r * r])
+        num = np.concatenate([np.zeros(delay), [gain * (1 - r) ** 2 * 4]])
+        n = max(num.size, den.size)
+        return lti.DiscreteTF(np.pad(num, (0, n - num.size)), np.pad(den, (0, n - den.size)), fs)
+
+    acts = {"vcm": resonant(3000, 0.3, 1.0, 1), "ma": resonant(15000, 0.2, 0.2, 1)}
+    return acts, resonant(5000, 0.05, 1.0, 3), resonant(8000, 0.2, 1.0, 1)
+
+
+def find_models(path: str | None = None):
+    """The authors' models (``Model.mat``) if found, else :func:`synthetic_paths`.
+
+    Looks at ``path``, ``$FREQSEP_MODEL_MAT``, then ``../shared/data/aafc/Model.mat`` from the
+    working directory and from the repository root. Returns (actuators, P, S_D, source).
+    """
+    import os
+    from pathlib import Path
+
+    from ..library import drives
+
+    here = Path(__file__).resolve().parents[1]
+    candidates = [path, os.environ.get("FREQSEP_MODEL_MAT"),
+                  Path.cwd().parent / "shared/data/aafc/Model.mat",
+                  here.parent / "shared/data/aafc/Model.mat"]
+    for c in candidates:
+        if c and Path(c).exists():
+            drv = drives.from_mat(c)
+            return {a: drv.R(a) for a in drv.actuators}, drv.P, drv.S_D, str(c)
+    acts, P, S = synthetic_paths()
+    return acts, P, S, "synthetic stand-in models (no Model.mat found)"
+
+
+def paper_signals(P, S, n: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    vib = np.zeros(n)
+    for f0 in (2000, 7000, 13000, 18000):
+        b, a = signal.iirpeak(f0, 20, fs=FS)
+        c = signal.lfilter(b, a, rng.standard_normal(n))
+        vib += c / np.std(c)
+    a_sig = S.simulate(vib)
+    vb = P.simulate(vib)
+    d = vb + 0.1 * np.std(vb) * rng.standard_normal(n)
+    return a_sig, d, rng.standard_normal(n)
+
+
+def bench_paper_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
+    acts, P, S, source = models or find_models()
+    a, d, w = paper_signals(P, S, n)
+    cfg = hp.PaperLoopConfig(warmup=20_000, min_dwell=20_000, max_dwell=60_000,
+                             check_every=5_000)
+    regions = [graphs.RegionSpec(actuator=act, excitation=g)
+               for act, g in zip(["vcm", "vcm", "ma", "ma"], cfg.exc_gain, strict=True)]
+    sched = graphs.ScheduleSpec(warmup=cfg.warmup, min_dwell=cfg.min_dwell,
+                                max_dwell=cfg.max_dwell, check_every=cfg.check_every)
+    spec = graphs.FreqSepSpec(fs=FS, actuators=acts, P=P, S_D=S, regions=regions,
+                              schedule=sched, record_every=100)
+    fg = graphs.frequency_separation(spec, a, d, excitation=w)
+    t0 = time.perf_counter()
+    sim = fg.graph.compile()
+    sim.run(0)
+    compile_s = time.perf_counter() - t0
+    plants = []
+    for k in ("vcm", "ma"):
+        b, a_ = acts[k].num, acts[k].den
+        b = np.pad(b, (0, max(a_.size - b.size, 0)))
+        plants.append((np.trim_zeros(b, "f"), a_))
+
+    def run_graph():
+        sim.reset()
+        return sim.run(n)["pes"]
+
+    def run_fused():
+        return hp.run_paper_loop(a, d, w, fg.filters, plants, [0, 0, 1, 1], cfg).e
+
+    e_graph = run_graph()
+    e_fused = run_fused()
+    tg, tf = [], []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        run_graph()
+        tg.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        run_fused()
+        tf.append(time.perf_counter() - t)
+    g, f = statistics.median(tg), statistics.median(tf)
+    return {"case": "paper", "n": n, "graph_us": g / n * 1e6, "fused_us": f / n * 1e6,
+            "ratio": g / f, "max_abs_diff": float(np.max(np.abs(e_graph - e_fused))),
+            "graph_samples_per_s": n / g, "fused_samples_per_s": n / f,
+            "compile_s": compile_s, "models": source}
