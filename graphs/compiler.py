@@ -173,20 +173,21 @@ def generate(plan: Plan) -> tuple[str, list[str], list[str], list[tuple[str, str
 
 
 def _fingerprint(source: str) -> str:
+    # Kernels inline helpers from other modules (values, lines, rls): hash every module of the
+    # kernels' packages, so that a change anywhere there gives the graph a new cache file.
     h = hashlib.sha256(source.encode())
     h.update(numba.__version__.encode())
-    mods = sorted(
-        {
-            line.split("import_module(")[1].split(")")[0]
-            for line in source.splitlines()
-            if "import_module(" in line and "getattr" in line
-        }
-    )
-    for m in mods:
-        mod = sys.modules.get(m.strip("'\""))
-        f = getattr(mod, "__file__", None)
-        if f and os.path.exists(f):
-            h.update(Path(f).read_bytes())
+    folders = set()
+    for line in source.splitlines():
+        if "import_module(" in line and "getattr" in line:
+            name = line.split("import_module(")[1].split(")")[0].strip("'\"")
+            f = getattr(sys.modules.get(name), "__file__", None)
+            if f:
+                folders.add(Path(f).parent)
+    for folder in sorted(folders):
+        for f in sorted(folder.glob("*.py")):
+            h.update(f.name.encode())
+            h.update(f.read_bytes())
     return h.hexdigest()[:20]
 
 

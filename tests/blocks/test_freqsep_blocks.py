@@ -115,7 +115,7 @@ def test_fxrls_converges_to_the_least_squares_optimum_with_its_sign_convention()
     X = np.column_stack([np.concatenate([np.zeros(j), x[: n - j]]) for j in range(3)])
     w_ls = np.linalg.lstsq(X, -d, rcond=None)[0]
     np.testing.assert_allclose(rec["th"][-1], w_ls, atol=2e-3)
-    np.testing.assert_allclose(rec["th"][-1], -(-w_true), atol=5e-3)
+    np.testing.assert_allclose(rec["th"][-1], w_true, atol=5e-3)
     assert np.mean(rec["pe"][-5000:] ** 2) < 1e-3 * np.mean(d[-5000:] ** 2) + 1e-5
 
 
@@ -135,8 +135,9 @@ def test_fxrls_output_is_the_fir_of_a_with_the_held_taps():
 def scheduler_graph(thetas, **kw):
     g = graphs.Graph(fs=FS)
     n = len(thetas)
-    g.add("sch", blocks.RegionScheduler([0] * (n // 2) + [1] * (n - n // 2), [2.0] * n, n_q=2,
-                                        **kw))
+    g.add(
+        "sch", blocks.RegionScheduler([0] * (n // 2) + [1] * (n - n // 2), [2.0] * n, n_q=2, **kw)
+    )
     for i, th in enumerate(thetas):
         g.add(f"t{i}", blocks.Constant(th))
         g.connect(f"t{i}", f"sch.theta{i}")
@@ -147,8 +148,9 @@ def scheduler_graph(thetas, **kw):
 
 
 def test_scheduler_runs_regions_one_after_another():
-    g = scheduler_graph([[1.0, 0.0], [0.0, 1.0]], warmup=10, min_dwell=20, max_dwell=100,
-                        check_every=5)
+    g = scheduler_graph(
+        [[1.0, 0.0], [0.0, 1.0]], warmup=10, min_dwell=20, max_dwell=100, check_every=5
+    )
     sim = g.compile()
     rec = sim.run(200)
     ev = sim.state("sch")["events"]
@@ -164,8 +166,12 @@ def test_scheduler_runs_regions_one_after_another():
 
 def test_scheduler_stops_a_region_at_max_dwell_when_it_does_not_converge():
     g = graphs.Graph(fs=FS)
-    g.add("sch", blocks.RegionScheduler([0], [1.0], n_q=2, warmup=5, min_dwell=0,
-                                        max_dwell=50, check_every=5))
+    g.add(
+        "sch",
+        blocks.RegionScheduler(
+            [0], [1.0], n_q=2, warmup=5, min_dwell=0, max_dwell=50, check_every=5
+        ),
+    )
     g.add("ramp", blocks.Sine(1.0, 100.0))  # a moving theta: never converges
     g.add("mux", blocks.Mux([1, 1]))
     g.add("one", blocks.Constant(1.0))

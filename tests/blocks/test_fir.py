@@ -1,0 +1,131 @@
+"""FIR and FIRBank against scipy.signal.lfilter."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+from freqsep import blocks
+from freqsep.library.filterbank import cosine_modulated_bank
+
+N = 2000
+
+
+def _x(shape, seed=0):
+    return np.random.default_rng(seed).standard_normal(shape)
+
+
+@pytest.fixture(scope="module")
+def bank() -> np.ndarray:
+    return cosine_modulated_bank(4, 65)
+
+
+# -- FIR -------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "taps",
+    [
+        [0.5, -0.25, 0.125],  # b0 != 0: feedthrough
+        [0.0, 1.0, -0.5, 0.2],  # b0 = 0: one-sample delay, no shift of the response
+        [0.0, 0.0, 0.0, 0.7],
+        [2.0],
+        np.hanning(33),  # hanning(...)[0] == 0
+    ],
+    ids=["b0", "b0_zero", "pure_delay", "one_tap", "hanning33"],
+)
+def test_fir_equals_lfilter(run_block, taps):
+    u = _x(N)
+    blk = blocks.FIR(taps)
+    assert blk.input("in").feedthrough == (taps[0] != 0.0)
+    y = run_block(blk, {"in": u}, N)["out"]
+    np.testing.assert_allclose(y, lfilter(taps, [1.0], u), rtol=1e-12, atol=1e-13)
+
+
+def test_fir_impulse_response_is_the_taps(run_block):
+    taps = np.array([0.0, 0.3, -0.1, 0.05])
+    imp = np.zeros(10)
+    imp[0] = 1.0
+    y = run_block(blocks.FIR(taps), {"in": imp}, 10)["out"]
+    assert np.array_equal(y, np.r_[taps, np.zeros(6)])
+
+
+# -- FIRBank ---------------------------------------------------------------------------------
+
+
+def test_firbank_packed_outputs_equal_lfilter_per_band(run_block, bank):
+    u = _x(N, 3)
+    blk = blocks.FIRBank(bank)
+    assert [p.name for p in blk.outputs] == ["out0", "out1", "out2", "out3"]
+    assert blk.n_bands == 4
+    y = run_block(blk, {"in": u}, N)
+    for m in range(4):
+        np.testing.assert_allclose(
+            y[f"out{m}"], lfilter(bank[m], [1.0], u), rtol=1e-12, atol=1e-12, err_msg=f"band {m}"
+        )
+
+
+def test_firbank_vector_output_equals_lfilter(run_block, bank):
+    u = _x(N, 4)
+    y = run_block(blocks.FIRBank(bank, vector=True), {"in": u}, N)["out"]
+    ref = np.column_stack([lfilter(h, [1.0], u) for h in bank])
+    np.testing.assert_allclose(y, ref, rtol=1e-12, atol=1e-12)
+
+
+def test_firbank_without_feedthrough(run_block, bank):
+    H = np.c_[np.zeros(4), bank]  # one sample later
+    blk = blocks.FIRBank(H)
+    assert not blk.input("in").feedthrough
+    u = _x(300)
+    y = run_block(blk, {"in": u}, 300)
+    for m in range(4):
+        np.testing.assert_allclose(y[f"out{m}"], lfilter(H[m], [1.0], u), rtol=1e-13, atol=1e-14)
+
+
+@pytest.mark.parametrize("vector", [False, True])
+def test_firbank_single_band(run_block, vector):
+    h = np.array([[0.25, 0.5, 0.25]])
+    u = _x(300)
+    y = run_block(blocks.FIRBank(h, vector=vector), {"in": u}, 300)
+    out = y["out"] if vector else y["out0"]
+    np.testing.assert_allclose(out, lfilter(h[0], [1.0], u), rtol=1e-13, atol=1e-14)
+
+
+# -- contract --------------------------------------------------------------------------------
+
+# 4-band banks: the same graph structures (one Numba compilation each) as the tests above
+_H = np.arange(16.0).reshape(4, 4) - 4.0
+FIR_CASES = {
+    "fir": lambda: blocks.FIR([0.5, 0.3, -0.2]),
+    "fir_delayed": lambda: blocks.FIR([0.0, 0.3, -0.2]),
+    "bank": lambda: blocks.FIRBank(_H),
+    "bank_vector": lambda: blocks.FIRBank(_H, vector=True),
+    "bank_delayed": lambda: blocks.FIRBank(np.c_[np.zeros(4), _H]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(FIR_CASES))
+def test_fir_contract(case, check_contract):
+    check_contract(FIR_CASES[case], {"in": _x(400, 8)})
+
+
+# -- parameter validation --------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("make", "kind", "param"),
+    [
+        (lambda: blocks.FIR([]), "FIR", "taps"),
+        (lambda: blocks.FIR([[1.0, 2.0]]), "FIR", "taps"),
+        (lambda: blocks.FIR([1.0, np.nan]), "FIR", "taps"),
+        (lambda: blocks.FIRBank([1.0, 2.0]), "FIRBank", "taps"),
+        (lambda: blocks.FIRBank(np.ones((2, 2, 2))), "FIRBank", "taps"),
+        (lambda: blocks.FIR([1.0], fs=0.0), "FIR", "fs"),
+    ],
+)
+def test_fir_parameter_errors_name_block_and_parameter(make, kind, param):
+    with pytest.raises(blocks.BlockError) as info:
+        make()
+    assert isinstance(info.value, ValueError)
+    assert kind in str(info.value) and f"'{param}'" in str(info.value)
