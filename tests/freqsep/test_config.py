@@ -1,0 +1,95 @@
+"""Every configuration mistake names the key and what is allowed; no traceback in the CLI."""
+
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from freqsep.config import ConfigError, load_config
+
+ROOT = Path(__file__).resolve().parents[2]
+MAT = ROOT.parent / "shared" / "data" / "aafc" / "Model.mat"
+
+BASE = f"""
+samples = 1000
+[models]
+kind = "mat"
+path = "{MAT}"
+[regions]
+count = 4
+actuator = ["vcm", "vcm", "ma", "ma"]
+"""
+
+
+def write(tmp_path, text):
+    p = tmp_path / "c.toml"
+    p.write_text(textwrap.dedent(text))
+    return p
+
+
+def test_the_paper_config_loads(tmp_path):
+    if not MAT.exists():
+        pytest.fail(f"missing {MAT} (the authors' models, present in CI)", pytrace=False)
+    cfg = load_config(write(tmp_path, BASE))
+    assert cfg.spec.fs == pytest.approx(41_760.0)
+    assert [r.actuator for r in cfg.spec.regions] == ["vcm", "vcm", "ma", "ma"]
+
+
+@pytest.mark.parametrize(
+    "patch, match",
+    [
+        ({"[regions]": "[regions]\nbogus = 1"}, r"unknown key 'regions.bogus'"),
+        (
+            {'actuator = ["vcm", "vcm", "ma", "ma"]': 'actuator = ["vcm", "pzt", "ma", "ma"]'},
+            r"regions\[1\].actuator: unknown actuator 'pzt'; the drive has: vcm, ma",
+        ),
+        ({"count = 4": "count = 4\nn_a = 0"}, r"regions\[0\].n_a: must be a whole number >= 1"),
+        ({"count = 4": "count = 4\nn_q = [4, 4, 0, 4]"}, r"regions\[2\].n_q"),
+        ({"count = 4": "count = 4\nlambda_s = 1.5"}, r"regions\[0\].lambda_s: must be in \(0, 1\]"),
+        ({"count = 4": "count = 4\nlambda_q = 0.0"}, r"lambda_q: must be in \(0, 1\]"),
+        ({"count = 4": "count = 4\nn_b = [5, 5]"}, r"regions.n_b has 2 values for 4 regions"),
+        ({"samples = 1000": "samples = 1000\nfs = 50000.0"}, r"fs = 50000.0 Hz but the models"),
+        ({'path = "': 'path = "/nonexistent/'}, r"models.path: file not found"),
+        ({'kind = "mat"': 'kind = "excel"'}, r"models.kind must be 'benchmark', 'mat' or 'tf'"),
+        ({"[regions]": "[schedule]\nerror = 'both'\n[regions]"}, r"schedule.error: must be"),
+        ({"[regions]": "[vibration]\nloud = 3\n[regions]"}, r"unknown key 'vibration.loud'"),
+    ],
+)
+def test_config_errors_name_the_key(tmp_path, patch, match):
+    text = BASE
+    for old, new in patch.items():
+        assert old in text
+        text = text.replace(old, new, 1)
+    if "nonexistent" not in text and not MAT.exists():
+        pytest.fail(f"missing {MAT} (the authors' models, present in CI)", pytrace=False)
+    with pytest.raises(ConfigError, match=match):
+        load_config(write(tmp_path, text))
+
+
+def test_explicit_band_edges_overlap_and_grid(tmp_path):
+    if not MAT.exists():
+        pytest.fail(f"missing {MAT} (the authors' models, present in CI)", pytrace=False)
+    bad = (
+        BASE.replace(
+            "count = 4", "edges_hz = [[0, 5220], [2610, 10440], [10440, 15660], [15660, 20880]]"
+        ).replace("[bank]", "")
+        + "[bank]\nbands = 8\n"
+    )
+    with pytest.raises(ConfigError, match=r"regions\[1\].band_hz: overlaps regions\[0\]"):
+        load_config(write(tmp_path, bad))
+    off = bad.replace("[2610, 10440]", "[5300, 10440]")
+    with pytest.raises(ConfigError, match=r"multiples of fs/\(2\*bank_bands\) = 2610 Hz"):
+        load_config(write(tmp_path, off))
+    beyond = bad.replace("[15660, 20880]", "[15660, 30000]").replace(
+        "[2610, 10440]", "[5220, 10440]"
+    )
+    with pytest.raises(ConfigError, match=r"regions\[3\].band_hz: need 0 <= lo < hi <= fs/2"):
+        load_config(write(tmp_path, beyond))
+
+
+def test_unreadable_toml_names_the_file(tmp_path):
+    p = write(tmp_path, "samples = [1,")
+    with pytest.raises(ConfigError, match="c.toml: not valid TOML"):
+        load_config(p)
+    with pytest.raises(ConfigError, match="cannot read the configuration"):
+        load_config(tmp_path / "missing.toml")
