@@ -84,13 +84,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     for i, r in enumerate(m["regions"]):
         lo, hi = r["band_hz"]
+        gain, phase = r["controller_gain_error_db_max"], r["controller_phase_error_deg_max"]
         print(
             f"  {i:>6}  {lo / 1e3:6.2f}-{hi / 1e3:6.2f}  {r['actuator']:>8}  "
             f"{r['attenuation_db']:+7.2f} dB  {r['model_error_median']:9.2f}  "
-            f"{r['controller_error_median']:11.2f}  "
-            f"{r['controller_gain_error_db_max']:5.1f} dB / {r['controller_phase_error_deg_max']:5.1f} deg"
+            f"{r['controller_error_median']:11.2f}  {gain:5.1f} dB / {phase:5.1f} deg"
         )
-    print(f"\n  wrote {out / 'metrics.json'}" + (f" and {len(figures)} figures" if figures else ""))
+    extra = f" and {len(figures)} figures" if figures else ""
+    print(f"\n  wrote {out / 'metrics.json'}{extra}")
     return 0
 
 

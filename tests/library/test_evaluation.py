@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from freqsep.library import evaluation as ev
 from scipy import signal
+
+from freqsep.library import evaluation as ev
 
 FS = 41760.0
 
@@ -95,9 +96,15 @@ def test_bad_arguments_raise() -> None:
 
 
 def test_fullband_bounds_reproduce_notes() -> None:
-    """NOTES: full-band FIR on a, both actuators, 4 / 16 taps -> 5.3 / 8.5 dB (within 0.5 dB)."""
+    """NOTES: full-band FIR on a, both actuators, 4 / 16 taps -> 5.3 / 8.5 dB (within 0.5 dB).
+
+    Signals from freqsep.library.scenario (peaks on one shared white source, noise std 1 % of
+    the PES); tests/library/test_scenario.py checks the rest of the NOTES table.
+    """
     import json
     from pathlib import Path
+
+    from freqsep.library.scenario import VibrationScenario, make_signals
 
     path = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "aafc"
     path = path / "models_extracted.json"
@@ -106,16 +113,7 @@ def test_fullband_bounds_reproduce_notes() -> None:
     m = {
         k: (np.array(v["num"]), np.array(v["den"])) for k, v in json.loads(path.read_text()).items()
     }
-    n = 300_000
-    rng = np.random.default_rng(0)
-    v = np.zeros(n)
-    for f0 in (2000.0, 7000.0, 13000.0, 18000.0):
-        b, a = signal.iirpeak(f0, 20.0, fs=FS)
-        c = signal.lfilter(b, a, rng.standard_normal(n))
-        v += c / np.std(c)
-    acc = signal.lfilter(*m["TF_vib2acc"], v)
-    pv = signal.lfilter(*m["TF_vib2pes"], v)
-    d = pv + 0.1 * np.std(pv) * rng.standard_normal(n)  # noise power 1 % of the PES power
+    s = make_signals(VibrationScenario(), m["TF_vib2pes"], m["TF_vib2acc"], 2**17, FS, seed=0)
     for taps, expected in ((4, 5.3), (16, 8.5)):
-        red = ev.fullband_fir_optimum(acc, d, [m["VCM"], m["MA"]], taps, skip=5000).reduction_db
+        red = ev.fullband_fir_optimum(s.a, s.d, [m["VCM"], m["MA"]], taps, skip=5000).reduction_db
         assert abs(red - expected) < 0.5, (taps, red)
