@@ -28,7 +28,7 @@ def _xref_output(k, p, s, theta):
     return (_xref_value(s, theta),)
 
 
-@kernel(inline=False)
+@kernel
 def _xref_update(k, p, s, a, theta):
     x = _xref_value(s, theta)
     line_push(s[0], s[1], a)
@@ -91,7 +91,7 @@ def _ctrl_output_scalar(k, p, s, a):
     return (0.0 + theta[0] * a, theta[0])
 
 
-@kernel(inline=False)
+@kernel
 def _ctrl_update(k, p, s, a, x, e, enable):
     theta, P, al, ah, xl, xh, phi, Pphi = s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7]
     D = s[9][0]

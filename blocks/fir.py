@@ -114,14 +114,14 @@ def _bank_all(H, line, h, u, y):
         _bank_rows(H, line, h, u, y, m, B)
 
 
-@kernel(inline=False)
+@kernel
 def _bank_output(k, p, s, u):
     y = s[2]
     _bank_all(p[0], s[0], s[1][0], u, y)
     return (y,)
 
 
-@kernel(inline=False)
+@kernel
 def _bank_output_delayed(k, p, s):
     # H[:, 0] == 0 for every band, so the current input does not matter
     y = s[2]

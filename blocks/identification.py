@@ -24,7 +24,7 @@ def _regressor(s, a_now):
     return phi
 
 
-@kernel(inline=False)
+@kernel
 def _ident_output(k, p, s, e, a):
     theta = s[0]
     phi = _regressor(s, a)
@@ -36,7 +36,7 @@ def _ident_output(k, p, s, e, a):
     return (out, e - acc)
 
 
-@kernel(inline=False)
+@kernel
 def _ident_update(k, p, s, e, u, a, enable):
     theta = s[0]
     if enable > 0.5:

@@ -10,7 +10,7 @@ from .values import as_array
 SEQUENTIAL, SIMULTANEOUS = 0, 1
 
 
-@kernel(inline=False)
+@kernel
 def _sched_output(k, p, s):
     # packed: identify_0..N-1, adapt_0..N-1, level_0..A-1, region
     act, gain, flags = p[0], p[1], p[2]
@@ -50,7 +50,7 @@ def _relative_change(theta, snap, tmp):
     return num, nrm
 
 
-@kernel(inline=False)
+@kernel
 def _sched_update(k, p, s, thetas):
     act, times, flags, tol = p[0], p[3], p[2], p[4][0]
     st, snaps, events, tmp = s[0], s[1], s[2], s[4]

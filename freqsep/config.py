@@ -71,6 +71,15 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 
+PES_SCALE_BENCHMARK = 1e9
+"""The built-in drive's PES is in metres; runs use nm (P and R scaled by 1e9) for conditioning."""
+
+INPUT_UNIT_BENCHMARK = {"vcm": 1e-7, "ma": 1e-8}
+"""Feed-forward command units of the built-in drive: one unit is 1e-7 VCM input units and
+1e-8 PZT input units (about the excitation levels that identification needs), so that the
+identifier's regressor has entries of order one."""
+
+
 class ConfigError(SpecError):
     """A configuration mistake; the message names the file, the key and what is allowed."""
 
@@ -117,12 +126,26 @@ def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
     return from_table(table, base=path.parent, source=str(path), overrides=overrides)
 
 
+BUILTIN = {
+    "name": "builtin",
+    "samples": 1_500_000,
+    "models": {"kind": "benchmark", "case": 2},
+    "regions": {
+        "count": 4,
+        "actuator": ["vcm", "vcm", "ma", "ma"],
+        "excitation": [2.0, 2.9, 0.41, 0.63],
+    },
+    "schedule": {"warmup": 100_000, "min_dwell": 100_000, "max_dwell": 300_000},
+}
+"""The built-in run (``freqsep run`` with no config): the benchmark drive, case 2."""
+
+
 def default_config(overrides: Mapping[str, Any] | None = None) -> RunConfig:
     """The built-in run: FREQ_SEPA on the built-in dual-stage benchmark drive."""
-    from .library.drives import defaults
+    import copy
 
     return from_table(
-        defaults.default_table(), base=Path.cwd(), source="<built-in>", overrides=overrides
+        copy.deepcopy(BUILTIN), base=Path.cwd(), source="<built-in>", overrides=overrides
     )
 
 
@@ -159,7 +182,12 @@ def from_table(
     sched_t = table.get("schedule", {})
     _unknown(sched_t, SCHEDULE_KEYS, where, "schedule.")
     schedule = ScheduleSpec(**sched_t)
-    vibration = _vibration(table.get("vibration", {}), where)
+    models = table.get("models", {"kind": "benchmark"})
+    default_kind = "benchmark" if models.get("kind", "benchmark") == "benchmark" else "peaks"
+    vib_table = dict(table.get("vibration", {}))
+    if default_kind == "benchmark" and vib_table.get("kind", "benchmark") == "benchmark":
+        vib_table.setdefault("case", models.get("case", 2))
+    vibration = _vibration(vib_table, where, default_kind)
     ev = table.get("evaluation", {})
     _unknown(ev, {"fullband_taps"}, where, "evaluation.")
     spec = FreqSepSpec(
@@ -212,7 +240,19 @@ def _drive(models: dict, base: Path, where: str):
         case = models.get("case", 2)
         if not isinstance(case, int) or not 1 <= case <= 9:
             raise ConfigError(f"{where}: models.case must be 1..9 (benchmark cases), got {case!r}")
-        return drives.benchmark(case)
+        drive = drives.benchmark(case)
+        scale = {"P": PES_SCALE_BENCHMARK, "S_D": 1.0}
+        for act, unit in INPUT_UNIT_BENCHMARK.items():
+            scale[f"R:{act}"] = PES_SCALE_BENCHMARK * unit
+        paths = {k: m.scaled(scale[k]) if scale[k] != 1.0 else m for k, m in drive.paths.items()}
+        return drives.Drive(
+            fs=drive.fs,
+            actuators=drive.actuators,
+            paths=paths,
+            name=f"benchmark case {case} (PES in nm, commands in 1e-7 / 1e-8 input units)",
+            loop=drive.loop,
+            info=dict(drive.info),
+        )
     if kind == "mat":
         if "path" not in models:
             raise ConfigError(f"{where}: models.path is required with kind = 'mat'")
@@ -287,13 +327,19 @@ def _regions(t: dict, drive, where: str) -> list[RegionSpec]:
     ]
 
 
-def _vibration(t: dict, where: str):
-    from .library.scenario import VibrationScenario
+def _vibration(t: dict, where: str, default_kind: str):
+    from .library.scenario import BenchmarkScenario, VibrationScenario
 
-    allowed = {f.name for f in dataclasses.fields(VibrationScenario)}
+    t = dict(t)
+    kind = t.pop("kind", default_kind)
+    kinds = {"peaks": VibrationScenario, "benchmark": BenchmarkScenario}
+    if kind not in kinds:
+        raise ConfigError(f"{where}: vibration.kind must be 'peaks' or 'benchmark', got {kind!r}")
+    cls = kinds[kind]
+    allowed = {f.name for f in dataclasses.fields(cls)} | {"kind"}
     _unknown(t, allowed, where, "vibration.")
     kw = {k: tuple(v) if isinstance(v, list) else v for k, v in t.items()}
     try:
-        return VibrationScenario(**kw)
+        return cls(**kw)
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{where}: vibration: {exc}") from None

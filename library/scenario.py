@@ -30,7 +30,13 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
-__all__ = ["ScenarioError", "VibrationScenario", "ScenarioSignals", "make_signals"]
+__all__ = [
+    "ScenarioError",
+    "VibrationScenario",
+    "BenchmarkScenario",
+    "ScenarioSignals",
+    "make_signals",
+]
 
 
 class ScenarioError(ValueError):
@@ -112,8 +118,49 @@ def _as_filter(model: Any, name: str) -> Callable[[NDArray[np.float64]], NDArray
     return lambda u: signal.lfilter(b, a, u)
 
 
+@dataclass(frozen=True)
+class BenchmarkScenario:
+    """Vibration and noise of the built-in benchmark drive (:func:`freqsep.library.drives.benchmark`).
+
+    ``vib``: :func:`~freqsep.library.drives.vibration.default_vibration`, Gaussian noise
+    band-passed to ``band_hz`` and scaled to ``vib_rms`` [rad/s^2]. ``n``: the PES of the
+    benchmark's own disturbances (RRO, fan-induced vibration, rotational vibration at the VCM
+    input; not seen by the accelerometer) for ``case``, feed-forward off: the benchmark's 1 s
+    steady-state window (exactly 120 revolutions, so the RRO stays in phase), repeated as needed.
+    Both are multiplied by ``pes_scale`` (1e9: PES in nm, matching a drive scaled the same way).
+    """
+
+    vib_rms: float = 30.0
+    band_hz: tuple[float, float] = (300.0, 12_000.0)
+    case: int = 2
+    benchmark_noise: bool = True
+    pes_scale: float = 1e9
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.vib_rms, numbers.Real) and self.vib_rms >= 0):
+            raise ScenarioError(f"vib_rms must be a level >= 0 rad/s^2, got {self.vib_rms!r}")
+        if len(self.band_hz) != 2 or not 0 < self.band_hz[0] < self.band_hz[1]:
+            raise ScenarioError(f"band_hz must be [lo, hi] with 0 < lo < hi, got {self.band_hz!r}")
+
+
+def _benchmark_signals(sc: BenchmarkScenario, P: Any, S_D: Any, n: int, fs: float, seed: int):
+    from .drives import benchmark_pes_noise
+    from .drives.vibration import default_vibration
+
+    vib = default_vibration(n, fs, seed=seed, rms=sc.vib_rms, band_hz=tuple(sc.band_hz))
+    acc = np.asarray(_as_filter(S_D, "S_D")(vib), dtype=np.float64)
+    v_b = np.asarray(_as_filter(P, "P")(vib), dtype=np.float64)
+    if sc.benchmark_noise:
+        period = int(round(fs))  # 1 s = 120 revolutions of 420 sectors at 7200 rpm
+        base = benchmark_pes_noise(sc.case)[-period:] * sc.pes_scale
+        noise = np.resize(base, n)
+    else:
+        noise = np.zeros(n)
+    return ScenarioSignals(vib=vib, a=acc, v_b=v_b, n=noise, d=v_b + noise)
+
+
 def make_signals(
-    scenario: VibrationScenario, P: Any, S_D: Any, n: int, fs: float, seed: int
+    scenario: VibrationScenario | BenchmarkScenario, P: Any, S_D: Any, n: int, fs: float, seed: int
 ) -> ScenarioSignals:
     """Draw one realisation of ``scenario`` of ``n`` samples at ``fs`` [Hz].
 
@@ -134,13 +181,15 @@ def make_signals(
         or not (math.isfinite(fs) and fs > 0.0)
     ):
         raise ScenarioError(f"fs must be a finite sample rate > 0 Hz, got {fs!r}")
-    for f in scenario.peaks_hz:
+    for f in getattr(scenario, "peaks_hz", ()):
         if f >= fs / 2.0:
             raise ScenarioError(
                 f"peaks_hz entry {f} Hz is not below the Nyquist rate fs/2 = {fs / 2}"
             )
     n = int(n)
     fs = float(fs)
+    if isinstance(scenario, BenchmarkScenario):
+        return _benchmark_signals(scenario, P, S_D, n, fs, seed)
     p_filter = _as_filter(P, "P")
     s_filter = _as_filter(S_D, "S_D")
     rng = np.random.default_rng(seed)
