@@ -52,10 +52,28 @@ def region_filters(spec: FreqSepSpec) -> tuple[np.ndarray, list[tuple[float, flo
 
 
 def plant_block(model, fs: float):
-    """A freqsep block of the model; a transfer function runs in direct form (``lfilter``)."""
+    """A freqsep block of the model.
+
+    A transfer function runs in direct form (the ``lfilter`` recursion). A large SISO state-space
+    model runs in modal (parallel second-order) form, O(n) per sample, when that form
+    reproduces the dense model's first 4096 impulse-response samples to 1e-8 relative;
+    otherwise in its dense form.
+    """
     m = lti.as_model(model, fs=fs)
     if isinstance(m, lti.DiscreteTF):
         return blocks.IIR.from_tf(m.num, m.den, fs=fs, form="direct")
+    if isinstance(m, lti.DiscreteStateSpace) and m.is_siso and m.n_states > 8:
+        try:
+            rows, direct = m.modal_sections()
+        except (np.linalg.LinAlgError, StopIteration):
+            return m.to_block()
+        modal = lti.parallel(
+            *[lti.DiscreteTF(r[:3], r[3:], fs) for r in rows],
+            lti.DiscreteTF([direct], [1.0], fs),
+        )
+        h, h0 = modal.impulse(4096), m.impulse(4096)
+        if np.max(np.abs(h - h0)) <= 1e-8 * np.max(np.abs(h0)):
+            return blocks.IIR.from_modes(rows, fs=fs, direct=direct)
     return m.to_block()
 
 

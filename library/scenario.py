@@ -120,7 +120,7 @@ def _as_filter(model: Any, name: str) -> Callable[[NDArray[np.float64]], NDArray
 
 @dataclass(frozen=True)
 class BenchmarkScenario:
-    """Vibration and noise of the built-in benchmark drive (:func:`freqsep.library.drives.benchmark`).
+    """Vibration and noise of the built-in drive (:func:`freqsep.library.drives.benchmark`).
 
     ``vib``: :func:`~freqsep.library.drives.vibration.default_vibration`, Gaussian noise
     band-passed to ``band_hz`` and scaled to ``vib_rms`` [rad/s^2]. ``n``: the PES of the
