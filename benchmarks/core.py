@@ -64,17 +64,18 @@ def bank_rls_graph(x: np.ndarray, d: np.ndarray, H: np.ndarray, n_params: int) -
 def bench_loop(n: int = 2_000_000, repeats: int = 5) -> dict:
     x = np.random.default_rng(1).standard_normal(n)
     sim = loop_graph(x).compile()
-    out = np.empty(n)
 
     def run_graph():
         sim.reset()
         return sim.run(n)["y"]
 
     def run_fused():
+        out = np.empty(n)  # both sides return a new array
         handfused_loops.feedback_loop(x, SOS_B0_ZERO, 0.5, out)
+        return out
 
     y = run_graph()
-    run_fused()
+    out = run_fused()
     err = float(np.max(np.abs(y - out)))
     tg = _median_time(run_graph, repeats)
     tf = _median_time(run_fused, repeats)

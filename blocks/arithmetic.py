@@ -45,16 +45,6 @@ def _gain_matrix_scalar(k, p, s, u):
     return (acc,)
 
 
-@kernel
-def _no_update(k, p, s, *u):
-    pass
-
-
-@kernel
-def _no_update_packed(k, p, s, u):
-    pass
-
-
 class Gain(Block):
     """Gain ``y(k) = K u(k)``: a scalar ``K`` acts elementwise, a matrix ``K`` (m x n) maps
     width n to width m.
@@ -62,7 +52,7 @@ class Gain(Block):
     Ports: input ``in`` (feedthrough), output ``out``.
     """
 
-    update_kernel = _no_update
+    update_kernel = None
 
     def __init__(self, k, *, width: int | None = None, fs=None) -> None:
         K = float_array(self, "k", k)
@@ -118,7 +108,7 @@ class Sum(Block):
     Ports: inputs ``in0``, ``in1``, ... (feedthrough, all of ``width``), output ``out``.
     """
 
-    update_kernel = _no_update_packed
+    update_kernel = None
     packed_inputs = True
 
     def __init__(self, signs: str = "++", *, width: int = 1, fs=None) -> None:

@@ -12,7 +12,8 @@ Numba kernels that do the per-sample arithmetic:
 * ``output_kernel(k, p, s, *u_ft) -> tuple``: the block's outputs at sample ``k`` from its state
   ``s`` and its *feedthrough* inputs ``u_ft`` (in port order). It must not change ``s`` except
   for writing into output buffers.
-* ``update_kernel(k, p, s, *u) -> None``: next state from state and *all* inputs (in port order).
+* ``update_kernel(k, p, s, *u) -> None``: next state from state and *all* inputs (in port order);
+  ``None`` for a block without state to update.
 
 Values on ports: a width-1 port carries a float64 scalar, a wider port a C-contiguous 1-D float64
 array. An array returned by an output kernel must be a buffer the block's update kernel does not

@@ -39,16 +39,6 @@ def _identity_output(k, p, s, u):
     return (u,)
 
 
-@kernel
-def _no_update(k, p, s, *u):
-    pass
-
-
-@kernel
-def _no_update_packed(k, p, s, u):
-    pass
-
-
 class Delay(Block):
     """Pure delay ``y(k) = u(k - n)`` (z^-n), initial output ``initial`` for the first n samples.
 
@@ -61,7 +51,7 @@ class Delay(Block):
         w = whole(self, "width", width, 1)
         initial = finite_float(self, "initial", initial)
         if self.n == 0:
-            self.output_kernel, self.update_kernel = _identity_output, _no_update
+            self.output_kernel, self.update_kernel = _identity_output, None
             state = {}
         else:
             self.output_kernel = _delay_output_scalar if w == 1 else _delay_output_vector
@@ -166,7 +156,7 @@ class Mux(Block):
     """
 
     output_kernel = _mux_output
-    update_kernel = _no_update_packed
+    update_kernel = None
     packed_inputs = True
 
     def __init__(self, widths=(1, 1), *, fs=None) -> None:
@@ -193,7 +183,7 @@ class Demux(Block):
     """
 
     output_kernel = _demux_output
-    update_kernel = _no_update
+    update_kernel = None
     packed_outputs = True
 
     def __init__(self, widths=(1, 1), *, fs=None) -> None:

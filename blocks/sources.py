@@ -15,11 +15,6 @@ def _table_output(k, p, s):
     return (p[0][k - p[1][0]],)
 
 
-@kernel
-def _no_update(k, p, s, *u):
-    pass
-
-
 class ArraySource(Block):
     """Play back an array: ``y(k) = x[k]`` (``x`` of shape (n,) or (n, width)).
 
@@ -30,7 +25,7 @@ class ArraySource(Block):
     """
 
     output_kernel = _table_output
-    update_kernel = _no_update
+    update_kernel = None
 
     def __init__(self, x=None, *, width: int | None = None, fs: float | None = None) -> None:
         if x is not None and np.size(x) == 0:
@@ -83,7 +78,7 @@ class WhiteNoise(Block):
     """
 
     output_kernel = _table_output
-    update_kernel = _no_update
+    update_kernel = None
 
     def __init__(
         self, std: float = 1.0, *, seed: int = 0, mean: float = 0.0, width: int = 1, fs=None
@@ -124,7 +119,7 @@ class Sine(Block):
     """
 
     output_kernel = _sine_output
-    update_kernel = _no_update
+    update_kernel = None
 
     def __init__(
         self, amplitude: float, freq_hz: float, *, phase: float = 0.0, offset: float = 0.0, fs=None
@@ -156,7 +151,7 @@ def _const_vec_output(k, p, s):
 class Constant(Block):
     """Constant ``y(k) = c`` (scalar or vector). Ports: output ``out`` (``len(c)``)."""
 
-    update_kernel = _no_update
+    update_kernel = None
 
     def __init__(self, value, *, fs=None) -> None:
         c = np.atleast_1d(float_array(self, "value", value))

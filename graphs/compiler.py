@@ -105,6 +105,8 @@ def generate(plan: Plan) -> tuple[str, list[str], list[str], list[tuple[str, str
 
     upd_lines = []
     for n in names:
+        if blocks[n].update_kernel is None:
+            continue
         i = bidx[n]
         args = ", ".join([f"k, P{i}, S{i}"] + inputs_of(n, False))
         upd_lines.append(f"{ref(blocks[n].update_kernel)}({args})")

@@ -138,7 +138,7 @@ class Graph:
 
         return validate(self)
 
-    def compile(self, *, debug: bool = False, cache: bool = True, chunk: int = 65536):
+    def compile(self, *, debug: bool = False, cache: bool = True, chunk: int = 262_144):
         """Validate and compile into a :class:`~freqsep.graphs.simulation.Simulation`.
 
         ``debug=True`` runs the same kernels as plain Python (no JIT); ``cache`` keeps the

@@ -24,7 +24,7 @@ class Simulation:
     for bit) and ``reset()`` restores the initial state.
     """
 
-    def __init__(self, graph, *, debug: bool = False, cache: bool = True, chunk: int = 65536):
+    def __init__(self, graph, *, debug: bool = False, cache: bool = True, chunk: int = 262_144):
         t0 = time.perf_counter()
         self.graph = graph
         self.plan = graph.validate()
@@ -121,7 +121,7 @@ class Simulation:
             last = -(-(self.k + n) // dec)
             w = self.plan.probe_width[name]
             m = last - first
-            records.append(np.zeros(m if w == 1 else (m, w)))
+            records.append(np.empty(m if w == 1 else (m, w)))
             offsets.append(first if dec > 1 else self.k)
         return records, offsets
 
