@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Block, Port, fail, float_array, kernel
+from .lines import line_push, line_state
 
 
 @kernel
@@ -31,19 +32,12 @@ def _fir_output_delayed(k, p, s):
 
 @kernel
 def _line_update(k, p, s, u):
-    line = s[0]
-    n = line.shape[0] // 2
-    h = s[1][0] - 1
-    if h < 0:
-        h += n
-    line[h] = u
-    line[h + n] = u
-    s[1][0] = h
+    line_push(s[0], s[1], u)
 
 
 def _line_state(n_taps: int) -> dict[str, np.ndarray]:
-    # x(k-1-j) sits at line[head + j]; stored twice so that every window is contiguous.
-    return {"line": np.zeros(2 * max(n_taps - 1, 1)), "head": np.zeros(1, dtype=np.int64)}
+    line, head = line_state(n_taps - 1)
+    return {"line": line, "head": head}
 
 
 class FIR(Block):

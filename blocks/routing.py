@@ -6,6 +6,7 @@ import numpy as np
 from numba import literal_unroll, njit
 
 from .base import Block, Port, fail, finite_float, kernel, whole
+from .lines import line_push
 from .values import put
 
 
@@ -83,14 +84,7 @@ def _taps_output(k, p, s, u):
 
 @kernel
 def _taps_update(k, p, s, u):
-    line = s[0]
-    n = line.shape[0] // 2
-    h = s[1][0] - 1
-    if h < 0:
-        h += n
-    line[h] = u
-    line[h + n] = u
-    s[1][0] = h
+    line_push(s[0], s[1], u)
 
 
 class TappedDelay(Block):
