@@ -29,8 +29,9 @@ Per-sample order of operations at sample k (theta(k-1) = parameters after sample
    have ``b0 = 0`` so e(k) depends on u only up to k-1; with b0 != 0 it also uses u(k) (still
    no algebraic loop: u(k) does not use e(k)).
 4. ``e(k) = d(k) + y_V(k) + y_M(k)``.
-5. Active region r only (exact bank outputs, computed from full-band histories):
-   ``e_r(k) = h_r . e(k..k-L+1)``, ``u_r(k) = h_r . u_act(r)(k..k-L+1)``.
+5. Active region r only (bank outputs computed from full-band histories):
+   ``e_r(k) = h_r . e(k..k-L+1)``, ``u_r(k) = h_r . u_act(r)(k..k-L+1)``; their past values
+   start from zero when region r starts (the graph's banks filter only the active band).
 6. Filtered reference first (so that it uses theta_S(k-1), as the graph's FilteredReference
    does; see 7), then the identifier of region r (when the schedule identifies), RLS on
    ``phi_S(k) = [e_r(k-1..k-nA), u_r(k-1..k-nB), a_r(k..k-nM+1)]``, target ``e_r(k)``::
@@ -351,18 +352,10 @@ def paper_loop_kernel(
                     x_hist[:] = 0.0
                     uq_hist[:] = 0.0
                     yh_hist[:] = 0.0
-                    # exact past subband values of e and u for the new region
-                    cn = region_act[r]
-                    for t in range(n_a + 1):
-                        s = 0.0
-                        for j in range(L):
-                            s += bank[r, j] * e_buf[pos + t + j] if t + j < hl else 0.0
-                        e_sub[t] = s
-                    for t in range(n_b + 1):
-                        s = 0.0
-                        for j in range(L):
-                            s += bank[r, j] * u_buf[cn, pos + t + j] if t + j < hl else 0.0
-                        u_sub[t] = s
+                    # the new region's subband histories start from zero (the graph's
+                    # banks on e and u filter only the active region's band)
+                    e_sub[:] = 0.0
+                    u_sub[:] = 0.0
                     # histories are shifted at the start of the next sample's step 5
     return n
 

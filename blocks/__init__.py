@@ -13,6 +13,12 @@ from .routing import Delay, Demux, Mux, TappedDelay
 from .scheduling import RegionScheduler
 from .sources import ArraySource, Constant, Sine, WhiteNoise
 from .statespace import StateSpace
+from .xcorr import (
+    CrossCorrelationIdentifier,
+    FIRReference,
+    FxRLSFollower,
+    JointFxRLSController,
+)
 
 __all__ = [
     "Block",
@@ -41,4 +47,8 @@ __all__ = [
     "FxRLSController",
     "RegionScheduler",
     "Excitation",
+    "CrossCorrelationIdentifier",
+    "FIRReference",
+    "JointFxRLSController",
+    "FxRLSFollower",
 ]

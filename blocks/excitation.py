@@ -14,17 +14,33 @@ def _white_output(k, p, s, level, band):
 
 
 @kernel
-def _band_output(k, p, s, level, band):
+def _white_output_w(k, p, s, level, band):
+    w = p[0][k - p[1][0]]
+    return (level * w, w)
+
+
+@kernel
+def _band_value(p, s, level, band, w):
     H = p[2]
     b = int(band)
     if b < 0 or b >= H.shape[0] or level == 0.0:
-        return (0.0,)
-    w = p[0][k - p[1][0]]
+        return 0.0
     line, h = s[0], s[1]
     acc = H[b, 0] * w
     for j in range(1, H.shape[1]):
         acc += H[b, j] * line[h[0] + j - 1]
-    return (level * acc,)
+    return level * acc
+
+
+@kernel
+def _band_output(k, p, s, level, band):
+    return (_band_value(p, s, level, band, p[0][k - p[1][0]]),)
+
+
+@kernel
+def _band_output_w(k, p, s, level, band):
+    w = p[0][k - p[1][0]]
+    return (_band_value(p, s, level, band, w), w)
 
 
 @kernel
@@ -44,22 +60,28 @@ class Excitation(Block):
 
     ``w`` is a unit white sequence: ``sequence`` if given (played from sample 0; a run past its
     end is an error), else ``np.random.default_rng(seed).standard_normal`` drawn run by run.
-    Ports: inputs ``level`` and ``band`` (feedthrough; from the RegionScheduler), output ``out``.
+    Ports: inputs ``level`` and ``band`` (feedthrough; from the RegionScheduler), output ``out``
+    (u_E) and, with ``unit_output=True``, a second output ``w``: the unit sequence w(k) itself
+    (for a cross-correlation identifier, :class:`~freqsep.blocks.CrossCorrelationIdentifier`).
     """
 
-    def __init__(self, *, seed: int = 0, sequence=None, taps=None, fs=None) -> None:
+    def __init__(
+        self, *, seed: int = 0, sequence=None, taps=None, unit_output: bool = False, fs=None
+    ) -> None:
         self.seed = whole(self, "seed", seed, 0)
         self.sequence = None if sequence is None else float_array(self, "sequence", sequence, 1)
         if taps is None:
-            self.output_kernel, self.update_kernel = _white_output, _no_update
+            self.output_kernel = _white_output_w if unit_output else _white_output
+            self.update_kernel = _no_update
             H = np.zeros((1, 1))
         else:
             H = float_array(self, "taps", taps, ndim=2)
-            self.output_kernel, self.update_kernel = _band_output, _band_update
+            self.output_kernel = _band_output_w if unit_output else _band_output
+            self.update_kernel = _band_update
         line, head = line_state(H.shape[1] - 1)
         super().__init__(
             inputs=[Port("level", 1), Port("band", 1)],
-            outputs=[Port("out", 1)],
+            outputs=[Port("out", 1)] + ([Port("w", 1)] if unit_output else []),
             params={
                 "w": self.sequence if self.sequence is not None else np.zeros(1),
                 "start": np.zeros(1, dtype=np.int64),

@@ -123,6 +123,26 @@ def _bank_output_delayed(k, p, s):
     return (y,)
 
 
+@kernel
+def _bank_select_output(k, p, s, u, sel):
+    # Only the selected band is filtered (the others output 0): the row for index `sel` is
+    # p[1][sel] (-1: none). The delay line is always kept, so the selected output is exact.
+    H, rows = p[0], p[1]
+    y = s[2]
+    for m in range(y.shape[0]):
+        y[m] = 0.0
+    i = int(sel)
+    if 0 <= i < rows.shape[0] and rows[i] >= 0:
+        m = rows[i]
+        _bank_rows(H, s[0], s[1][0], u, y, m, m + 1)
+    return (y,)
+
+
+@kernel
+def _select_update(k, p, s, u, sel):
+    line_push(s[0], s[1], u)
+
+
 class FIRBank(Block):
     """Bank of FIR filters on one input: ``y_m(k) = sum_j H[m, j] u(k - j)``, m = 0..B-1.
 
@@ -130,15 +150,31 @@ class FIRBank(Block):
     :func:`freqsep.library.filterbank.cosine_modulated_bank`. Ports: input ``in`` (feedthrough iff
     any ``H[m, 0] != 0``); outputs ``out0`` .. ``out{B-1}`` (width 1 each), or with
     ``vector=True`` one output ``out`` of width B.
+
+    With ``select`` (a sequence: index -> band row, or -1) the bank gets a second input
+    ``select`` (feedthrough) and filters only band ``select[int(select_input)]``, the others
+    giving 0 (index outside the sequence or row -1: all 0): one band's cost per sample, for
+    banks whose outputs are only used one at a time (FREQ_SEPA's active region).
     """
 
-    def __init__(self, taps, *, vector: bool = False, fs=None) -> None:
+    def __init__(self, taps, *, vector: bool = False, select=None, fs=None) -> None:
         H = float_array(self, "taps", taps, ndim=2)
         if H.shape[0] < 1 or H.shape[1] < 1:
             raise fail(self, "taps", "an array of shape (bands, length)", H.shape)
         ft = bool(np.any(H[:, 0] != 0.0))
         self.output_kernel = _bank_output if ft else _bank_output_delayed
         self.update_kernel = _line_update
+        inputs = [Port("in", 1, feedthrough=ft)]
+        rows = np.zeros(1, dtype=np.int64)
+        if select is not None:
+            rows = np.asarray(select, dtype=np.int64)
+            if rows.ndim != 1 or np.any(rows < -1) or np.any(rows >= H.shape[0]):
+                raise fail(
+                    self, "select", f"a sequence of band rows in -1..{H.shape[0] - 1}", select
+                )
+            self.output_kernel, self.update_kernel = _bank_select_output, _select_update
+            inputs.append(Port("select", 1))
+            inputs[0] = Port("in", 1)
         B = H.shape[0]
         # packed slicing turns a single band's 1-element buffer into the float a width-1 port needs
         self.packed_outputs = not vector or B == 1
@@ -146,9 +182,9 @@ class FIRBank(Block):
         state = _line_state(H.shape[1])
         state["out"] = np.zeros(B)
         super().__init__(
-            inputs=[Port("in", 1, feedthrough=ft)],
+            inputs=inputs,
             outputs=outputs,
-            params={"taps": H},
+            params={"taps": H, "rows": rows},
             state=state,
             fs=fs,
         )

@@ -12,11 +12,11 @@ SEQUENTIAL, SIMULTANEOUS = 0, 1
 
 @kernel
 def _sched_output(k, p, s):
-    # packed: identify_0..N-1, adapt_0..N-1, level_0..A-1, region
+    # packed: identify_0..N-1, adapt_0..N-1, level_0..A-1, region, joint
     act, gain, flags = p[0], p[1], p[2]
     st, out = s[0], s[3]
     n = act.shape[0]
-    n_act = out.shape[0] - 2 * n - 1
+    n_act = out.shape[0] - 2 * n - 2
     r, phase = st[0], st[1]
     idc, edc, mode = flags[0], flags[1], flags[2]
     for i in range(out.shape[0]):
@@ -35,6 +35,8 @@ def _sched_output(k, p, s):
                     if gain[i] > out[2 * n + c]:
                         out[2 * n + c] = gain[i]
     out[2 * n + n_act] = r
+    if r >= n and s[5][0] == 1:
+        out[2 * n + n_act + 1] = 1.0
     return (out,)
 
 
@@ -50,13 +52,25 @@ def _relative_change(theta, snap, tmp):
     return num, nrm
 
 
+@kernel(inline=False)
+def _set_event(events, i, j, value):
+    """``events[i, j] = value``. Not inlined: written inline in ``_sched_update``, the stores to
+    the joint-phase row were dropped by the compiled code (Numba 0.68.1)."""
+    events[i, j] = value
+
+
 @kernel
 def _sched_update(k, p, s, thetas):
     act, times, flags, tol = p[0], p[3], p[2], p[4][0]
-    st, snaps, events, tmp = s[0], s[1], s[2], s[4]
+    st, snaps, events, tmp, joint = s[0], s[1], s[2], s[4], s[5]
     n = act.shape[0]
     r = st[0]
     if r >= n:
+        if joint[0] == 1:
+            joint[1] += 1
+            if joint[1] >= times[4]:
+                joint[0] = 2
+                _set_event(events, n, 1, k + 1)
         return
     warmup, min_dwell, max_dwell, every = times[0], times[1], times[2], times[3]
     mode = flags[2]
@@ -89,6 +103,9 @@ def _sched_update(k, p, s, thetas):
         st[0] = r + 1 if mode != SIMULTANEOUS else n
         st[1] = 0
         st[2] = 0
+        if st[0] >= n and times[4] > 0:
+            joint[0] = 1
+            _set_event(events, n, 0, k + 1)
 
 
 class RegionScheduler(Block):
@@ -104,13 +121,18 @@ class RegionScheduler(Block):
     ``tol`` and at least ``min_dwell`` samples of phase 1 have passed, and is stopped anyway
     after ``max_dwell``. Then R_hat_r and W_r freeze (the controller keeps running) and region
     r + 1 begins; after the last region nothing adapts and the excitation is off. Decisions at
-    sample k take effect at k + 1. ``mode="simultaneous"`` runs every region's phases at once
-    (each actuator excited at the largest level of its regions) and stops when all converged.
+    sample k take effect at k + 1. With ``joint_dwell > 0`` a *joint* phase follows the last
+    freeze: ``region`` stays N and the ``joint`` output is 1.0 for ``joint_dwell`` samples (a
+    :class:`~freqsep.blocks.JointFxRLSController` adapts every W_i at once), then 0.0.
+    ``mode="simultaneous"`` runs every region's phases at once (each actuator excited at the
+    largest level of its regions) and stops when all converged.
 
     Ports: inputs ``theta0`` .. ``theta{N-1}`` (the controllers' theta, no feedthrough);
     outputs ``identify0..N-1``, ``adapt0..N-1`` (1.0 / 0.0), ``level0..A-1`` (excitation level
-    per actuator) and ``region`` (the active region, N when done). The state ``events``
-    (N x 2) holds, per region, the sample where phase 1 began and where it froze (-1: never).
+    per actuator), ``region`` (the active region, N when done) and ``joint`` (1.0 during the
+    joint phase). The state ``events`` (N x 2) holds, per region, the sample where phase 1
+    began and where it froze (-1: never); with ``joint_dwell > 0`` it has one more row, the
+    joint phase's [first sample, first sample after it].
     """
 
     output_kernel = _sched_output
@@ -133,6 +155,7 @@ class RegionScheduler(Block):
         identify_during_control: bool = False,
         excite_during_control: bool = False,
         mode: str = "sequential",
+        joint_dwell: int = 0,
         fs=None,
     ) -> None:
         act = np.asarray(region_actuator)
@@ -154,7 +177,9 @@ class RegionScheduler(Block):
             whole(self, "min_dwell", min_dwell, 0),
             whole(self, "max_dwell", max_dwell, 1),
             whole(self, "check_every", check_every, 1),
+            whole(self, "joint_dwell", joint_dwell, 0),
         ]
+        self.joint_dwell = times[4]
         tol = finite_float(self, "tol", tol)
         if tol <= 0:
             raise fail(self, "tol", "a number > 0", tol)
@@ -173,7 +198,7 @@ class RegionScheduler(Block):
             outputs=[Port(f"identify{i}", 1) for i in range(n)]
             + [Port(f"adapt{i}", 1) for i in range(n)]
             + [Port(f"level{c}", 1) for c in range(n_act)]
-            + [Port("region", 1)],
+            + [Port("region", 1), Port("joint", 1)],
             params={
                 "actuator": self.region_actuator,
                 "excitation": gain,
@@ -184,9 +209,10 @@ class RegionScheduler(Block):
             state={
                 "status": np.zeros(3, dtype=np.int64),
                 "snapshot": np.zeros((n, self.n_q)),
-                "events": np.full((n, 2), -1, dtype=np.int64),
-                "out": np.zeros(2 * n + n_act + 1),
+                "events": np.full((n + (self.joint_dwell > 0), 2), -1, dtype=np.int64),
+                "out": np.zeros(2 * n + n_act + 2),
                 "tmp": np.zeros(1),
+                "joint": np.zeros(2, dtype=np.int64),
             },
             fs=fs,
         )

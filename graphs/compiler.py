@@ -133,7 +133,8 @@ def generate(plan: Plan) -> tuple[str, list[str], list[str], list[tuple[str, str
     if scalars:
         chk.append("chk += (" + " + ".join(scalars) + ") * 0.0")
     for v in vectors:
-        chk.append(f"chk += np.sum({v}) * 0.0")
+        chk.append(f"for q in range({widths[v]}):")
+        chk.append(f"    chk += {v}[q] * 0.0")
 
     sig = ", ".join(
         ["n", "k0"]
@@ -154,11 +155,13 @@ def generate(plan: Plan) -> tuple[str, list[str], list[str], list[tuple[str, str
             if locate:
                 for j, p in enumerate(blocks[n].outputs):
                     v = var[(n, p.name)]
-                    test = (
-                        f"not np.isfinite({v})" if p.width == 1 else f"not np.all(np.isfinite({v}))"
-                    )
-                    src.append(f"        if {test}:")
-                    src.append(f"            return i, {bidx[n]}, {j}")
+                    if p.width == 1:
+                        src.append(f"        if not np.isfinite({v}):")
+                        src.append(f"            return i, {bidx[n]}, {j}")
+                    else:  # an element loop: np.all(np.isfinite(...)) would allocate
+                        src.append(f"        for q in range({p.width}):")
+                        src.append(f"            if not np.isfinite({v}[q]):")
+                        src.append(f"                return i, {bidx[n]}, {j}")
         if not locate:
             src += ["        " + s for s in chk]
         src += ["        " + s for s in probe_lines]

@@ -11,10 +11,22 @@ Blocks (names in the graph)::
     e                 Sum  e = d + sum_act R_act u_act                 (the PES)
     bank_e            FIRBank on e                                     -> e_i
     bank_u:{act}      FIRBank on u_act (rows of the actuator's regions) -> u_i
+                      (sequential schedule: both filter only the active region's band)
     ident{i}          SubbandIdentifier (R_hat_i, M_i)
     xref{i}           FilteredReference x_i = R_hat_i a_i
     scheduler         RegionScheduler (Algorithm 1)
     probes            pes, u:{act}, region, theta_q{i}, theta_s{i}
+
+With ``spec.schedule.joint_dwell > 0`` (the optional joint phase) also::
+
+    xcorr{i}          CrossCorrelationIdentifier: FIR model G_i of R from e and the excitation
+    fxref{i}          FIRReference x_i = G_i a_i
+    joint_a, joint_x, joint_theta_init   Mux of a_i, x_i and the ctrl{i} taps
+    joint             JointFxRLSController: drives u:{act} with its u_i (the per-region taps
+                      until the scheduler's joint phase, then one FxRLS over all taps)
+
+and ctrl{i} are FxRLSFollower blocks that take the joint controller's taps while they do not
+adapt (so that ctrl{i}.theta and the theta_q{i} probes show the taps in use).
 
 Every block of a role can be replaced through ``spec.blocks`` without editing this module.
 """
@@ -114,7 +126,10 @@ def frequency_separation(
     g.add("d", blocks.ArraySource(d))
     g.add("bank_a", blocks.FIRBank(H))
     g.connect("a", "bank_a")
-    g.add("bank_e", blocks.FIRBank(H))
+    # sequential: only the active region's subband e_i, u_i are used, so the banks on e and u
+    # filter that band alone (the scheduler's `region` output selects it)
+    one_at_a_time = sched.mode == "sequential"
+    g.add("bank_e", blocks.FIRBank(H, select=range(n_reg) if one_at_a_time else None))
 
     n_q = spec.regions[0].n_q
     if any(r.n_q != n_q for r in spec.regions):
@@ -135,8 +150,18 @@ def frequency_separation(
             identify_during_control=sched.identify_during_control,
             excite_during_control=sched.excite_during_control,
             mode=sched.mode,
+            joint_dwell=sched.joint_dwell,
         )
     g.add("scheduler", scheduler)
+    joint = sched.joint_dwell > 0
+    if joint:
+        r0 = spec.regions[0]
+        g.add(
+            "joint",
+            blocks.JointFxRLSController(
+                n_reg, n_q, lam=r0.lambda_q, p0=sched.p0_joint, trace_max=r0.trace_max
+            ),
+        )
 
     rng = np.random.default_rng(spec.seed + 7919)
     w = rng.standard_normal(a.size) if excitation is None else np.asarray(excitation, float)
@@ -147,25 +172,32 @@ def frequency_separation(
             exc = factories["excitation"](spec, act)
         else:
             taps = H if sched.band_limited_excitation else None
-            exc = blocks.Excitation(sequence=w, taps=taps)
+            exc = blocks.Excitation(sequence=w, taps=taps, unit_output=joint)
         g.add(f"exc:{act}", exc)
         g.connect(f"scheduler.level{c}", f"exc:{act}.level")
         g.connect("scheduler.region", f"exc:{act}.band")
         g.add(f"u:{act}", blocks.Sum("+" * (1 + len(mine))))
-        g.connect(f"exc:{act}", f"u:{act}.in0")
+        g.connect(f"exc:{act}.out", f"u:{act}.in0")
         g.add(f"R:{act}", plant_block(spec.actuators[act], spec.fs))
         g.connect(f"u:{act}", f"R:{act}")
         e_inputs.append(f"R:{act}")
         if mine:
-            g.add(f"bank_u:{act}", blocks.FIRBank(H[mine]))
-            g.connect(f"u:{act}", f"bank_u:{act}")
+            rows = [mine.index(r) if r in mine else -1 for r in range(n_reg)]
+            g.add(f"bank_u:{act}", blocks.FIRBank(H[mine], select=rows if one_at_a_time else None))
+            g.connect(f"u:{act}", f"bank_u:{act}.in")
+            if one_at_a_time:
+                g.connect("scheduler.region", f"bank_u:{act}.select")
         for j, i in enumerate(mine):
             _add_region(g, spec, i, act, j, delay, factories)
-            g.connect(f"ctrl{i}.u", f"u:{act}.in{j + 1}")
+            g.connect(f"joint.u{i}" if joint else f"ctrl{i}.u", f"u:{act}.in{j + 1}")
     g.add("e", blocks.Sum("+" * len(e_inputs)))
     for j, src in enumerate(e_inputs):
         g.connect(src, f"e.in{j}")
-    g.connect("e", "bank_e")
+    g.connect("e", "bank_e.in")
+    if one_at_a_time:
+        g.connect("scheduler.region", "bank_e.select")
+    if joint:
+        _wire_joint(g, spec, n_q)
 
     dec = spec.record_every
     g.add("pes", blocks.Probe())
@@ -199,9 +231,8 @@ def _add_region(g: Graph, spec: FreqSepSpec, i: int, act: str, j: int, delay: in
     if "controller" in factories:
         ctrl = factories["controller"](r, i, spec)
     else:
-        ctrl = blocks.FxRLSController(
-            r.n_q, lam=r.lambda_q, p0=r.p0_q, trace_max=r.trace_max, delay=delay
-        )
+        kind = blocks.FxRLSFollower if spec.schedule.joint_dwell > 0 else blocks.FxRLSController
+        ctrl = kind(r.n_q, lam=r.lambda_q, p0=r.p0_q, trace_max=r.trace_max, delay=delay)
     g.add(f"ident{i}", ident)
     g.add(f"xref{i}", xref)
     g.add(f"ctrl{i}", ctrl)
@@ -216,3 +247,41 @@ def _add_region(g: Graph, spec: FreqSepSpec, i: int, act: str, j: int, delay: in
     err = f"bank_e.out{i}" if spec.schedule.error == "subband" else "e"
     g.connect(err, f"ctrl{i}.e")
     g.connect(f"scheduler.adapt{i}", f"ctrl{i}.enable")
+
+
+def _wire_joint(g: Graph, spec: FreqSepSpec, n_q: int) -> None:
+    """The joint phase: per region a cross-correlation model G_i of R and the filtered
+    reference x_i = G_i a_i; the joint controller's inputs (Mux of a_i, x_i and the ctrl{i}
+    taps), and the ctrl{i} followers' taps."""
+    n_reg = len(spec.regions)
+    acts = spec.actuator_names
+    taps = spec.schedule.reference_taps
+    multi = n_reg > 1
+    if multi:
+        g.add("joint_a", blocks.Mux([1] * n_reg))
+        g.add("joint_x", blocks.Mux([1] * n_reg))
+        g.add("joint_theta_init", blocks.Mux([n_q] * n_reg))
+        g.connect("joint_a", "joint.a")
+        g.connect("joint_x", "joint.x")
+        g.connect("joint_theta_init", "joint.theta_init")
+    g.connect("e", "joint.e")
+    g.connect("scheduler.joint", "joint.enable")
+    for i, (r, c) in enumerate(zip(spec.regions, spec.region_actuator_index(), strict=True)):
+        exc = f"exc:{acts[c]}"
+        if g.blocks[exc].output("w") is None:
+            raise SpecError(
+                "blocks.excitation: the joint phase (schedule.joint_dwell > 0) needs an "
+                f"excitation block with a 'w' output (its unit sequence); '{exc}' has none"
+            )
+        g.add(f"xcorr{i}", blocks.CrossCorrelationIdentifier(taps, r.excitation))
+        g.add(f"fxref{i}", blocks.FIRReference(taps))
+        g.connect("e", f"xcorr{i}.e")
+        g.connect(f"{exc}.w", f"xcorr{i}.w")
+        g.connect(f"scheduler.identify{i}", f"xcorr{i}.enable")
+        g.connect(f"bank_a.out{i}", f"fxref{i}.a")
+        g.connect(f"xcorr{i}.g", f"fxref{i}.g")
+        g.connect(f"bank_a.out{i}", f"joint_a.in{i}" if multi else "joint.a")
+        g.connect(f"fxref{i}", f"joint_x.in{i}" if multi else "joint.x")
+        g.connect(f"ctrl{i}.theta", f"joint_theta_init.in{i}" if multi else "joint.theta_init")
+        if g.blocks[f"ctrl{i}"].input("theta_joint") is not None:
+            g.connect(f"joint.theta{i}", f"ctrl{i}.theta_joint")

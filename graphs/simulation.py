@@ -93,6 +93,8 @@ class Simulation:
                 raise type(exc)(f"block '{name}': {exc}") from None
         records, offsets = self._allocate(n)
         args = self._arguments(records, offsets)
+        if n == 0:
+            self._compiled.run(0, self.k, *args)  # compiles (or loads from the cache)
         report = _progress_printer(n) if progress is True else (progress or None)
         start = self.k
         t0 = time.perf_counter()

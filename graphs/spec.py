@@ -52,6 +52,15 @@ class ScheduleSpec:
     ``error``: ``"subband"`` (FxRLS on e_i with x_i delayed by the bank delay) or
     ``"fullband"`` (FxRLS on the PES e). ``band_limited_excitation``: filter the excitation
     with the active region's bank filter.
+
+    Optional joint phase (off with ``joint_dwell = 0``, the default): during each region's
+    warm-up a ``reference_taps``-tap FIR model G_i of its actuator's R is also estimated by
+    cross-correlation with the white excitation; after the last region froze, one FxRLS over
+    all regions' taps (filtered references ``x_i = G_i a_i``, full-band PES, covariance
+    ``p0_joint`` times the identity, warm-started from the regions' W_i) adapts for
+    ``joint_dwell`` samples and then freezes (see
+    :class:`~freqsep.blocks.JointFxRLSController`). It needs the sequential mode and white
+    excitation that stays on whenever an identifier adapts.
     """
 
     mode: str = "sequential"
@@ -64,6 +73,9 @@ class ScheduleSpec:
     excite_during_control: bool = False
     error: str = "subband"
     band_limited_excitation: bool = False
+    joint_dwell: int = 0
+    reference_taps: int = 128
+    p0_joint: float = 100.0
 
 
 BlockFactory = Callable[..., Any]
@@ -154,6 +166,7 @@ def check_spec(spec: FreqSepSpec) -> None:
         raise SpecError(f"schedule.min_dwell: must be a whole number >= 0, got {s.min_dwell!r}")
     if not (isinstance(s.tol, (int, float)) and s.tol > 0):
         raise SpecError(f"schedule.tol: must be a number > 0, got {s.tol!r}")
+    _check_joint(spec)
     if not isinstance(spec.bank_taps, (int, np.integer)) or spec.bank_taps < 2 * len(spec.regions):
         raise SpecError(
             f"bank_taps: must be a whole number >= {2 * len(spec.regions)} "
@@ -164,6 +177,44 @@ def check_spec(spec: FreqSepSpec) -> None:
     if not isinstance(spec.record_every, (int, np.integer)) or spec.record_every < 1:
         raise SpecError(f"record_every: must be a whole number >= 1, got {spec.record_every!r}")
     region_bands(spec)
+
+
+def _check_joint(spec: FreqSepSpec) -> None:
+    s = spec.schedule
+    v = s.joint_dwell
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+        raise SpecError(
+            f"schedule.joint_dwell: must be a whole number >= 0 (0: no joint phase), got {v!r}"
+        )
+    v = s.reference_taps
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+        raise SpecError(f"schedule.reference_taps: must be a whole number >= 1, got {v!r}")
+    v = s.p0_joint
+    if isinstance(v, bool) or not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+        raise SpecError(f"schedule.p0_joint: must be a positive number, got {v!r}")
+    if s.joint_dwell == 0:
+        return
+    if s.mode != "sequential":
+        raise SpecError(
+            "schedule.joint_dwell: the joint phase needs mode = 'sequential' (one excited "
+            f"region at a time for its cross-correlation model), got mode = {s.mode!r}"
+        )
+    if s.band_limited_excitation:
+        raise SpecError(
+            "schedule.joint_dwell: the joint phase's cross-correlation model needs white "
+            "excitation; set band_limited_excitation = false"
+        )
+    if s.identify_during_control and not s.excite_during_control:
+        raise SpecError(
+            "schedule.joint_dwell: with identify_during_control = true the excitation must "
+            "stay on too (excite_during_control = true), or the cross-correlation model is biased"
+        )
+    for i, r in enumerate(spec.regions):
+        if not r.excitation > 0:
+            raise SpecError(
+                f"regions[{i}].excitation: the joint phase needs a level > 0 in every region "
+                f"(its cross-correlation model divides by it), got {r.excitation!r}"
+            )
 
 
 def region_bands(spec: FreqSepSpec) -> tuple[int, list[list[int]], list[tuple[float, float]]]:

@@ -170,3 +170,20 @@ def test_second_compile_of_the_same_structure_reuses_the_cached_source(noise):
     s2 = feedback_graph(noise * 2, [0.0, 0.1, 0.2], [1.0, -0.2, 0.5], 0.9).compile()
     assert s1._compiled.path == s2._compiled.path
     assert s1._compiled.path.exists()
+
+
+def test_non_finite_vector_output_is_located():
+    g2 = graphs.Graph(fs=FS)
+    g2.add("v", blocks.Constant([1.0, 2.0]))
+    g2.add("k", blocks.Gain(np.array([[1e308, 1e308], [0.0, 1.0]])))
+    g2.add("p", blocks.Probe())
+    g2.chain("v", "k", "p")
+    with pytest.raises(graphs.NonFiniteError, match=r"block 'k' \(Gain\).*'out' at sample 0"):
+        g2.compile().run(10)
+
+
+def test_run_zero_compiles_without_advancing():
+    sim = feedback_graph(np.ones(10), [0.0, 0.5], [1.0, -0.5], 0.5).compile()
+    assert sim.run(0)["y"].shape == (0,)
+    assert sim.samples == 0
+    assert sim._compiled.run.signatures, "run(0) should have compiled the graph loop"
