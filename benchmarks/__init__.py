@@ -6,7 +6,8 @@ from __future__ import annotations
 
 def run_all(quick: bool = False, peers: bool = True) -> list[dict]:
     """Run every benchmark and print one line each; return the rows."""
-    from . import compile_time, core, paper_loop, peers as peer_bench
+    from . import compile_time, core, paper_loop
+    from . import peers as peer_bench
 
     rows = []
     scale = 4 if quick else 1
@@ -19,13 +20,18 @@ def run_all(quick: bool = False, peers: bool = True) -> list[dict]:
         rows.append(row)
         print(core.format_row(row), flush=True)
     paper = rows[-1]
-    print(f"paper loop: graph {paper['graph_samples_per_s'] / 1e6:.2f} M samples/s, "
-          f"hand-fused {paper['fused_samples_per_s'] / 1e6:.2f} M samples/s", flush=True)
+    print(
+        f"paper loop: graph {paper['graph_samples_per_s'] / 1e6:.2f} M samples/s, "
+        f"hand-fused {paper['fused_samples_per_s'] / 1e6:.2f} M samples/s",
+        flush=True,
+    )
     ct = compile_time.bench_compile_20_blocks()
     rows.append(ct)
-    print(f"compile  20-block graph: first compile {ct['first_compile_s']:.2f} s, "
-          f"second process to first sample {ct['second_process_first_sample_s']:.2f} s",
-          flush=True)
+    print(
+        f"compile  20-block graph: first compile {ct['first_compile_s']:.2f} s, "
+        f"second process to first sample {ct['second_process_first_sample_s']:.2f} s",
+        flush=True,
+    )
     if peers:
         for row in peer_bench.bench_peers(n=20_000 // scale):
             rows.append(row)

@@ -41,8 +41,9 @@ SCRIPT = textwrap.dedent(
 
 
 def _run(env) -> float:
-    out = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True,
-                         check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, check=True
+    )
     return float(out.stdout.strip().splitlines()[-1])
 
 
@@ -54,5 +55,9 @@ def bench_compile_20_blocks() -> dict:
         first = _run(env)
         second = _run(env)
         wall = time.perf_counter() - t0
-    return {"case": "compile20", "first_compile_s": first,
-            "second_process_first_sample_s": second, "wall_s": wall}
+    return {
+        "case": "compile20",
+        "first_compile_s": first,
+        "second_process_first_sample_s": second,
+        "wall_s": wall,
+    }

@@ -18,6 +18,7 @@ FS = 41_760.0
 def synthetic_paths(fs: float = FS):
     """Low-order stand-ins with the paper's structure (b0 = 0 actuator paths), for machines
     without the authors' Model.mat."""
+
     def resonant(f_hz, zeta, gain, delay):
         w = 2 * np.pi * f_hz / fs
         r = np.exp(-zeta * w)
@@ -42,9 +43,12 @@ def find_models(path: str | None = None):
     from ..library import drives
 
     here = Path(__file__).resolve().parents[1]
-    candidates = [path, os.environ.get("FREQSEP_MODEL_MAT"),
-                  Path.cwd().parent / "shared/data/aafc/Model.mat",
-                  here.parent / "shared/data/aafc/Model.mat"]
+    candidates = [
+        path,
+        os.environ.get("FREQSEP_MODEL_MAT"),
+        Path.cwd().parent / "shared/data/aafc/Model.mat",
+        here.parent / "shared/data/aafc/Model.mat",
+    ]
     for c in candidates:
         if c and Path(c).exists():
             drv = drives.from_mat(c)
@@ -69,14 +73,20 @@ def paper_signals(P, S, n: int, seed: int = 0):
 def bench_paper_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
     acts, P, S, source = models or find_models()
     a, d, w = paper_signals(P, S, n)
-    cfg = hp.PaperLoopConfig(warmup=20_000, min_dwell=20_000, max_dwell=60_000,
-                             check_every=5_000)
-    regions = [graphs.RegionSpec(actuator=act, excitation=g)
-               for act, g in zip(["vcm", "vcm", "ma", "ma"], cfg.exc_gain, strict=True)]
-    sched = graphs.ScheduleSpec(warmup=cfg.warmup, min_dwell=cfg.min_dwell,
-                                max_dwell=cfg.max_dwell, check_every=cfg.check_every)
-    spec = graphs.FreqSepSpec(fs=FS, actuators=acts, P=P, S_D=S, regions=regions,
-                              schedule=sched, record_every=100)
+    cfg = hp.PaperLoopConfig(warmup=20_000, min_dwell=20_000, max_dwell=60_000, check_every=5_000)
+    regions = [
+        graphs.RegionSpec(actuator=act, excitation=g)
+        for act, g in zip(["vcm", "vcm", "ma", "ma"], cfg.exc_gain, strict=True)
+    ]
+    sched = graphs.ScheduleSpec(
+        warmup=cfg.warmup,
+        min_dwell=cfg.min_dwell,
+        max_dwell=cfg.max_dwell,
+        check_every=cfg.check_every,
+    )
+    spec = graphs.FreqSepSpec(
+        fs=FS, actuators=acts, P=P, S_D=S, regions=regions, schedule=sched, record_every=100
+    )
     fg = graphs.frequency_separation(spec, a, d, excitation=w)
     t0 = time.perf_counter()
     sim = fg.graph.compile()
@@ -106,7 +116,15 @@ def bench_paper_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
         run_fused()
         tf.append(time.perf_counter() - t)
     g, f = statistics.median(tg), statistics.median(tf)
-    return {"case": "paper", "n": n, "graph_us": g / n * 1e6, "fused_us": f / n * 1e6,
-            "ratio": g / f, "max_abs_diff": float(np.max(np.abs(e_graph - e_fused))),
-            "graph_samples_per_s": n / g, "fused_samples_per_s": n / f,
-            "compile_s": compile_s, "models": source}
+    return {
+        "case": "paper",
+        "n": n,
+        "graph_us": g / n * 1e6,
+        "fused_us": f / n * 1e6,
+        "ratio": g / f,
+        "max_abs_diff": float(np.max(np.abs(e_graph - e_fused))),
+        "graph_samples_per_s": n / g,
+        "fused_samples_per_s": n / f,
+        "compile_s": compile_s,
+        "models": source,
+    }

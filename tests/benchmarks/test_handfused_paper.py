@@ -7,8 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from freqsep.benchmarks.handfused_paper import PaperLoopConfig, run_paper_loop
 from scipy import signal
+
+from freqsep.benchmarks.handfused_paper import PaperLoopConfig, run_paper_loop
 
 FS = 41760.0
 MODELS = (

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy import signal
+
 from freqsep.library.filterbank import (
     BankReport,
     FilterBankError,
@@ -19,7 +21,6 @@ from freqsep.library.filterbank import (
     plot_bank,
     synthesis_bank,
 )
-from scipy import signal
 
 AAFC_DIR = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "aafc"
 AUTHORS_BANKS = ("F3", "F4", "F5", "F7")
