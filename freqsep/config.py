@@ -128,7 +128,7 @@ def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
 
 BUILTIN = {
     "name": "builtin",
-    "samples": 1_500_000,
+    "samples": 2_000_000,
     "models": {"kind": "benchmark", "case": 2},
     "regions": {
         "count": 4,

@@ -140,12 +140,14 @@ def trace_figure(res, block: int = 2000) -> Figure:
     ax = fig.subplots()
     ax.plot(t, rms(res.signals.d), color="tab:blue", lw=0.9, label="without feed-forward")
     ax.plot(t, rms(res.pes), color="tab:red", lw=0.9, label="with FREQ_SEPA")
+    n_reg = len(spec.regions)
     for i, (start, stop) in enumerate(res.events):
         if start >= 0:
             ax.axvline(start / spec.fs, color="0.5", ls=":", lw=0.8)
         if stop >= 0:
+            label = f" R{i} frozen" if i < n_reg else " joint phase done"
             ax.axvline(stop / spec.fs, color="k", ls="--", lw=0.8)
-            ax.text(stop / spec.fs, ax.get_ylim()[1], f" R{i} frozen", fontsize=7, va="top")
+            ax.text(stop / spec.fs, ax.get_ylim()[1], label, fontsize=7, va="top")
     ax.set_yscale("log")
     ax.set_xlabel("s")
     ax.set_ylabel(f"PES RMS over {block} samples")
