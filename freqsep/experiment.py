@@ -130,7 +130,7 @@ def _evaluate(res: ExperimentResult, done: int) -> None:
     acts = spec.actuator_names
     models = [lti.as_model(spec.actuators[a_], fs=spec.fs) for a_ in acts]
     ract = res.built.region_actuator
-    m = min(n, 400_000)
+    m = max(n - start, min(n, 400_000))
     seg = slice(n - m, n)
     n_q = spec.regions[0].n_q
     skip = 2 * res.built.filters.shape[1]

@@ -159,7 +159,11 @@ def frequency_separation(
         g.add(
             "joint",
             blocks.JointFxRLSController(
-                n_reg, n_q, lam=r0.lambda_q, p0=sched.p0_joint, trace_max=r0.trace_max
+                n_reg,
+                n_q,
+                lam=sched.lambda_joint or r0.lambda_q,
+                p0=sched.p0_joint,
+                trace_max=r0.trace_max,
             ),
         )
 

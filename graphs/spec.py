@@ -57,7 +57,8 @@ class ScheduleSpec:
     warm-up a ``reference_taps``-tap FIR model G_i of its actuator's R is also estimated by
     cross-correlation with the white excitation; after the last region froze, one FxRLS over
     all regions' taps (filtered references ``x_i = G_i a_i``, full-band PES, covariance
-    ``p0_joint`` times the identity, warm-started from the regions' W_i) adapts for
+    ``p0_joint`` times the identity, forgetting factor ``lambda_joint`` (default: region 0's
+    ``lambda_q``), warm-started from the regions' W_i) adapts for
     ``joint_dwell`` samples and then freezes (see
     :class:`~freqsep.blocks.JointFxRLSController`). It needs the sequential mode and white
     excitation that stays on whenever an identifier adapts.
@@ -76,6 +77,7 @@ class ScheduleSpec:
     joint_dwell: int = 0
     reference_taps: int = 128
     p0_joint: float = 100.0
+    lambda_joint: float | None = None
 
 
 BlockFactory = Callable[..., Any]
@@ -192,6 +194,9 @@ def _check_joint(spec: FreqSepSpec) -> None:
     v = s.p0_joint
     if isinstance(v, bool) or not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
         raise SpecError(f"schedule.p0_joint: must be a positive number, got {v!r}")
+    v = s.lambda_joint
+    if v is not None and not (isinstance(v, (int, float)) and 0.0 < v <= 1.0):
+        raise SpecError(f"schedule.lambda_joint: must be in (0, 1], got {v!r}")
     if s.joint_dwell == 0:
         return
     if s.mode != "sequential":
