@@ -24,6 +24,12 @@ def shared_file(name: str) -> Path:
 
 
 @pytest.fixture(scope="session")
+def model_mat() -> Path:
+    """Path of the authors' Model.mat (fails the test loudly when it is missing)."""
+    return shared_file("Model.mat")
+
+
+@pytest.fixture(scope="session")
 def paper_models() -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """The paper's four models as (b, a) in ascending powers of z^-1 (lfilter convention)."""
     data = json.loads(shared_file("models_extracted.json").read_text())

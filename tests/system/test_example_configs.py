@@ -1,0 +1,26 @@
+"""The SISO (VCM only, 2 regions) and 8-region configurations run and reduce the PES."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from freqsep.config import load_config
+from freqsep.experiment import run_experiment
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.parametrize(
+    "name, n_regions, actuators",
+    [("siso_vcm", 2, {"vcm"}), ("eight_regions", 8, {"vcm", "ma"})],
+)
+def test_example_config_runs(model_mat, name, n_regions, actuators):
+    cfg = load_config(ROOT / "examples" / f"{name}.toml", {"models.path": str(model_mat)})
+    res = run_experiment(cfg)
+    m = res.metrics
+    assert len(m["regions"]) == n_regions
+    assert {r["actuator"] for r in m["regions"]} == actuators
+    assert m["schedule"]["done_at"] > 0
+    assert np.all(np.isfinite(res.pes))
+    assert 0.5 <= m["attenuation_db"]["total"] <= m["bounds_db"]["structure"] + 0.3

@@ -1,0 +1,80 @@
+"""The paper's study (examples/paper.toml) on the authors' models, measured like `freqsep run`."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from freqsep.config import load_config
+from freqsep.experiment import run_experiment
+
+ROOT = Path(__file__).resolve().parents[2]
+NOTES_STRUCTURE_BOUND_DB = (5.3, 5.4)  # shared/NOTES.md, Creusere-Mitra bank, 3 seeds
+
+
+def paper(mat, seed: int, **overrides):
+    cfg = load_config(
+        ROOT / "examples" / "paper.toml", {"models.path": str(mat), "seed": seed, **overrides}
+    )
+    return run_experiment(cfg)
+
+
+@pytest.fixture(scope="module")
+def seed0(model_mat):
+    return paper(model_mat, 0)
+
+
+def test_schedule_completes_and_reduces_pes_in_total_and_in_bands_0_and_1(seed0):
+    m = seed0.metrics
+    assert m["schedule"]["done_at"] > 0
+    assert m["samples"] - m["schedule"]["done_at"] >= 300_000, "too short an evaluation window"
+    assert m["attenuation_db"]["total"] >= 3.0
+    assert m["attenuation_db"]["per_band"][0] >= 3.0
+    assert m["attenuation_db"]["per_band"][1] >= 3.0
+
+
+def test_structure_bound_matches_the_notes(seed0):
+    lo, hi = NOTES_STRUCTURE_BOUND_DB
+    assert lo - 0.5 <= seed0.metrics["bounds_db"]["structure"] <= hi + 0.5
+    # and the adaptive loop cannot beat the bound by more than estimation noise
+    assert seed0.metrics["attenuation_db"]["total"] <= seed0.metrics["bounds_db"]["structure"] + 0.3
+
+
+def test_metrics_have_the_documented_schema(seed0):
+    m = seed0.metrics
+    for key in ("attenuation_db", "bounds_db", "regions", "samples", "samples_per_second"):
+        assert key in m
+    assert len(m["attenuation_db"]["per_band"]) == 4
+    assert set(m["bounds_db"]) >= {"structure", "fullband_causal"}
+    for r in m["regions"]:
+        assert set(r) >= {"band_hz", "actuator", "model_error_median", "controller_error_median"}
+    assert [r["actuator"] for r in m["regions"]] == ["vcm", "vcm", "ma", "ma"]
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+def test_no_divergence_over_more_than_two_million_samples(model_mat, seed):
+    res = paper(model_mat, seed)
+    e, d = res.pes, res.signals.d
+    assert np.all(np.isfinite(e))
+    done = res.metrics["schedule"]["done_at"]
+    assert done > 0
+    assert np.max(np.abs(e[done:])) < 1.5 * np.max(np.abs(d[done:]))
+    assert res.metrics["attenuation_db"]["total"] >= 3.0
+
+
+def test_joint_phase_reaches_the_structure_optimum(model_mat):
+    """examples/paper_joint.toml: Algorithm 1 followed by the joint phase.
+
+    Measured over seeds 0-4 (2026-12-14): 99.8-100 % of the structure bound; W_0 within
+    0.7 dB / 5 deg and W_1 within 2.3 dB / 21 deg of W_i* over the inner half of their bands,
+    except W_1 on seed 0 (3.1 dB / 18 deg), the seed used here; hence the 3.5 dB for W_1.
+    """
+    cfg = load_config(ROOT / "examples" / "paper_joint.toml", {"models.path": str(model_mat)})
+    m = run_experiment(cfg).metrics
+    bound = m["bounds_db"]["structure"]
+    assert m["attenuation_db"]["total"] >= 0.9 * bound
+    w0, w1 = m["regions"][0], m["regions"][1]
+    assert w0["controller_gain_error_db_max"] <= 3.0
+    assert w0["controller_phase_error_deg_max"] <= 30.0
+    assert w1["controller_gain_error_db_max"] <= 3.5
+    assert w1["controller_phase_error_deg_max"] <= 30.0
