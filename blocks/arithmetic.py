@@ -90,6 +90,21 @@ def _sum_scalar(k, p, s, u):
 
 
 @kernel
+def _sum_pp(k, p, s, u):
+    return (u[0] + u[1],)
+
+
+@kernel
+def _sum_pm(k, p, s, u):
+    return (u[0] - u[1],)
+
+
+@kernel
+def _sum_mp(k, p, s, u):
+    return (u[1] - u[0],)
+
+
+@kernel
 def _sum_vector(k, p, s, u):
     sg = p[0]
     y = s[0]
@@ -116,7 +131,11 @@ class Sum(Block):
             raise fail(self, "signs", "a non-empty string of '+' and '-' such as '+-'", signs)
         w = whole(self, "width", width, 1)
         self.signs = signs
-        self.output_kernel = _sum_scalar if w == 1 else _sum_vector
+        two = {"++": _sum_pp, "+-": _sum_pm, "-+": _sum_mp}
+        if w == 1:
+            self.output_kernel = two.get(signs, _sum_scalar)
+        else:
+            self.output_kernel = _sum_vector
         super().__init__(
             inputs=[Port(f"in{j}", w) for j in range(len(signs))],
             outputs=[Port("out", w)],

@@ -7,7 +7,6 @@ Constructors: :meth:`IIR.from_tf`, :meth:`IIR.from_sos`, :meth:`IIR.from_zpk`,
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
 from .base import (
     Block,
@@ -54,6 +53,26 @@ def _cascade_update(k, p, s, u):
         z[i, 0] = sos[i, 1] * x - sos[i, 4] * y + z[i, 1]
         z[i, 1] = sos[i, 2] * x - sos[i, 5] * y
         x = y
+
+
+@kernel
+def _biquad_output(k, p, s, u):
+    c = p[0]
+    return (c[0, 0] * u + s[0][0, 0],)
+
+
+@kernel
+def _biquad_output_delayed(k, p, s):
+    return (s[0][0, 0],)
+
+
+@kernel
+def _biquad_update(k, p, s, u):
+    c = p[0]
+    z = s[0]
+    y = c[0, 0] * u + z[0, 0] if c[0, 0] != 0.0 else z[0, 0]
+    z[0, 0] = c[0, 1] * u - c[0, 4] * y + z[0, 1]
+    z[0, 1] = c[0, 2] * u - c[0, 5] * y
 
 
 @kernel
@@ -131,6 +150,8 @@ class IIR(Block):
             if form == "cascade":
                 ft = bool(np.all(sos[:, 0] != 0.0))
                 kernels = (_cascade_output, _cascade_output_delayed, _cascade_update)
+                if sos.shape[0] == 1:  # one biquad: no section loop
+                    kernels = (_biquad_output, _biquad_output_delayed, _biquad_update)
                 params = {"sos": sos}
             else:
                 direct = finite_float(self, "direct", direct)
@@ -234,6 +255,8 @@ class IIR(Block):
 
     def freqresp(self, f_hz, fs: float | None = None) -> np.ndarray:
         """Complex frequency response at ``f_hz`` (needs ``fs`` here or on the block)."""
+        from scipy import signal
+
         fs = fs or self.fs
         if fs is None:
             raise BlockError("IIR.freqresp: give fs (the block has none)")
@@ -287,6 +310,10 @@ def _check_ba(b, a) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _tf_to_sos(b: np.ndarray, a: np.ndarray) -> np.ndarray:
+    if b.size <= 3 and a.size <= 3:  # already one section (b0 = 0 included), no factoring
+        return np.concatenate([np.pad(b, (0, 3 - b.size)), np.pad(a, (0, 3 - a.size))])[None]
+    from scipy import signal
+
     nz = np.flatnonzero(b)
     if nz.size == 0:
         return np.array([[0.0, 0.0, 0.0, 1.0, 0.0, 0.0]])
@@ -297,6 +324,8 @@ def _tf_to_sos(b: np.ndarray, a: np.ndarray) -> np.ndarray:
 
 
 def _zpk_to_sos(z, p, k: float, delays: int, pad: int | None = None) -> np.ndarray:
+    from scipy import signal
+
     # Equal zero and pole counts make each section's b0 the true leading coefficient;
     # the relative degree is then restored by exact z^-1 sections.
     pad = p.size - z.size if pad is None else pad
@@ -312,6 +341,8 @@ def _zpk_to_sos(z, p, k: float, delays: int, pad: int | None = None) -> np.ndarr
 
 
 def _zoh_mode(f_hz: float, zeta: float, gain: float, *, fs: float) -> np.ndarray:
+    from scipy import signal
+
     w = 2 * np.pi * f_hz
     # num = [gain], not [0, 0, gain]: leading zeros make scipy warn BadCoefficients (same result)
     num, den = [gain], [1.0, 2 * zeta * w, w * w]
@@ -322,6 +353,8 @@ def _zoh_mode(f_hz: float, zeta: float, gain: float, *, fs: float) -> np.ndarray
 
 
 def _control_to_ba(sys):
+    from scipy import signal
+
     try:
         import control
     except ImportError:  # pragma: no cover

@@ -14,7 +14,7 @@ import numpy as np
 
 from .config import RunConfig
 from .graphs import frequency_separation
-from .graphs.frequency_separation import FreqSepGraph
+from .graphs.builder import FreqSepGraph
 from .library import evaluation, lti
 from .library.scenario import make_signals
 

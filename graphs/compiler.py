@@ -133,8 +133,7 @@ def generate(plan: Plan) -> tuple[str, list[str], list[str], list[tuple[str, str
     if scalars:
         chk.append("chk += (" + " + ".join(scalars) + ") * 0.0")
     for v in vectors:
-        chk.append(f"for q in range({widths[v]}):")
-        chk.append(f"    chk += {v}[q] * 0.0")
+        chk.append(f"chk += np.sum({v}) * 0.0")
 
     sig = ", ".join(
         ["n", "k0"]
