@@ -119,9 +119,27 @@ def cmd_drive(args: argparse.Namespace) -> int:
     paths = plot_drive(drive, out)
     report = loop_report(drive)
     (out / "drive.json").write_text(json.dumps(report, indent=2, default=float) + "\n")
-    print(f"{drive!r}")
-    print(json.dumps(report, indent=2, default=float))
-    print(f"wrote {len(paths)} figures and drive.json to {out}")
+    rows = [
+        ("drive", f"{report['name']} at {report['fs_Hz']:g} Hz"),
+        ("actuators", ", ".join(report["actuators"])),
+        ("paths", ", ".join(report["paths"])),
+    ]
+    loop = report.get("loop")
+    if loop:
+        gms = [gm for _, gm in loop["phase_crossovers_Hz_GM_dB"] if gm > 0]
+        rows += [
+            ("gain crossover", f"{loop['first_gain_crossover_Hz']:.1f} Hz"),
+            ("phase margin", f"{loop['phase_margin_deg']:.2f} deg"),
+            ("gain margin", f"{min(gms):.2f} dB" if gms else "n/a"),
+            ("peak |S|", f"{loop['peak_S_dB']:+.2f} dB at {loop['peak_S_f_Hz'] / 1e3:.2f} kHz"),
+            (
+                "closed loop",
+                f"{'stable' if loop['stable'] else 'UNSTABLE'} (max |pole| "
+                f"{loop['closed_loop_max_abs_pole']:.5f})",
+            ),
+        ]
+    print(_table(rows))
+    print(f"  wrote {len(paths)} figures and drive.json to {out}")
     return 0
 
 

@@ -32,3 +32,11 @@ def test_bad_override_is_reported(tmp_path):
     out = run("run", str(cfg))
     assert out.returncode == 2
     assert "unknown actuator 'nope'" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_drive_command_prints_the_loop_figures(tmp_path):
+    out = run("drive", "--out", str(tmp_path))
+    assert out.returncode == 0, out.stderr
+    assert "2897.8 Hz" in out.stdout and "55.63 deg" in out.stdout and "+5.92 dB" in out.stdout
+    assert len(list(tmp_path.glob("*.png"))) >= 4
+    assert (tmp_path / "drive.json").exists()
