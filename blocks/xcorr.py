@@ -28,29 +28,33 @@ from .values import as_array
 
 @kernel
 def _xcorr_output(k, p, s):
-    g, out = s[2], s[3]
-    for j in range(g.shape[0]):
-        out[j] = g[j]
+    # g_out is an output-buffer cache: recomputed only after an update changed c and s
+    c, sww, out, dirty = s[0], s[1], s[3], s[6]
+    if dirty[0] != 0:
+        den = p[0][0] * sww[0]
+        if den > 0.0:
+            inv = 1.0 / den
+            for j in range(c.shape[0]):
+                out[j] = c[j] * inv
+        dirty[0] = 0
     return (out,)
 
 
 @kernel
 def _xcorr_output_scalar(k, p, s):
-    return (s[2][0],)
+    den = p[0][0] * s[1][0]
+    return (s[0][0] / den if den > 0.0 else 0.0,)
 
 
 @kernel
 def _xcorr_update(k, p, s, e, w, enable):
-    c, sww, g, line, head = s[0], s[1], s[2], s[4], s[5]
+    c, sww, line, head = s[0], s[1], s[4], s[5]
     if enable > 0.5:
         c[0] += e * w
         for j in range(1, c.shape[0]):
             c[j] += e * line[head[0] + j - 1]
         sww[0] += w * w
-        den = p[0][0] * sww[0]
-        if den > 0.0:
-            for j in range(c.shape[0]):
-                g[j] = c[j] / den
+        s[6][0] = 1
     line_push(line, head, w)
 
 
@@ -95,6 +99,7 @@ class CrossCorrelationIdentifier(Block):
                 "g_out": np.zeros(T),
                 "w_line": line,
                 "w_head": head,
+                "dirty": np.zeros(1, dtype=np.int64),
             },
             fs=fs,
         )
@@ -104,7 +109,9 @@ class CrossCorrelationIdentifier(Block):
 
 
 @kernel
-def _fxref_output(k, p, s, a, g):
+def _fxref_output(k, p, s, a, g, enable):
+    if enable <= 0.5:
+        return (0.0,)
     G = as_array(g, s[2])
     line, head = s[0], s[1]
     acc = G[0] * a
@@ -114,7 +121,7 @@ def _fxref_output(k, p, s, a, g):
 
 
 @kernel
-def _fxref_update(k, p, s, a, g):
+def _fxref_update(k, p, s, a, g, enable):
     line_push(s[0], s[1], a)
 
 
@@ -123,9 +130,10 @@ class FIRReference(Block):
 
         x(k) = sum_{j=0}^{T-1} g_j(k) a(k - j)
 
-    (= ``scipy.signal.lfilter(g, 1, a)`` for a constant g).
+    (= ``scipy.signal.lfilter(g, 1, a)`` for a constant g) while ``enable > 0.5``, else 0 (the
+    delay line of ``a`` is kept either way).
 
-    Ports: inputs ``a`` and ``g`` (width T), both feedthrough; output ``x``.
+    Ports: inputs ``a``, ``g`` (width T) and ``enable``, all feedthrough; output ``x``.
     """
 
     output_kernel = _fxref_output
@@ -135,7 +143,7 @@ class FIRReference(Block):
         self.taps = whole(self, "taps", taps, 1)
         line, head = line_state(self.taps - 1)
         super().__init__(
-            inputs=[Port("a", 1), Port("g", self.taps)],
+            inputs=[Port("a", 1), Port("g", self.taps), Port("enable", 1)],
             outputs=[Port("x", 1)],
             state={"a_line": line, "a_head": head, "tmp": np.zeros(1)},
             fs=fs,

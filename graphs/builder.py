@@ -284,6 +284,7 @@ def _wire_joint(g: Graph, spec: FreqSepSpec, n_q: int) -> None:
         g.connect(f"scheduler.identify{i}", f"xcorr{i}.enable")
         g.connect(f"bank_a.out{i}", f"fxref{i}.a")
         g.connect(f"xcorr{i}.g", f"fxref{i}.g")
+        g.connect("scheduler.joint", f"fxref{i}.enable")
         g.connect(f"bank_a.out{i}", f"joint_a.in{i}" if multi else "joint.a")
         g.connect(f"fxref{i}", f"joint_x.in{i}" if multi else "joint.x")
         g.connect(f"ctrl{i}.theta", f"joint_theta_init.in{i}" if multi else "joint.theta_init")

@@ -67,13 +67,15 @@ def test_fir_reference_equals_lfilter():
     g.add("a", blocks.ArraySource(a))
     g.add("G", blocks.Constant(taps))
     g.add("x", blocks.FIRReference(T))
+    g.add("on", blocks.ArraySource((np.arange(n) >= 1000).astype(float)))
     g.connect("a", "x.a")
     g.connect("G", "x.g")
+    g.connect("on", "x.enable")
     g.add("p", blocks.Probe())
     g.connect("x", "p")
-    np.testing.assert_allclose(
-        g.compile().run(n)["p"], signal.lfilter(taps, [1.0], a), rtol=0, atol=1e-12
-    )
+    x = g.compile().run(n)["p"]
+    assert np.all(x[:1000] == 0.0)  # disabled: no output, but the delay line keeps running
+    np.testing.assert_allclose(x[1000:], signal.lfilter(taps, [1.0], a)[1000:], rtol=0, atol=1e-12)
 
 
 def joint_graph(a_list, d, plants, n_q, enable, theta_init, p0=1e3):
