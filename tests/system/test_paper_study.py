@@ -66,8 +66,7 @@ def test_joint_phase_reaches_the_structure_optimum(model_mat):
     """examples/paper_joint.toml: Algorithm 1 followed by the joint phase.
 
     Measured over seeds 0-4 (2026-12-14): 99.8-100 % of the structure bound; W_0 within
-    0.7 dB / 5 deg and W_1 within 2.3 dB / 21 deg of W_i* over the inner half of their bands,
-    except W_1 on seed 0 (3.1 dB / 18 deg), the seed used here; hence the 3.5 dB for W_1.
+    0.5 dB / 2.1 deg and W_1 within 2.6 dB / 22.5 deg of W_i* over the inner half of their bands.
     """
     cfg = load_config(ROOT / "examples" / "paper_joint.toml", {"models.path": str(model_mat)})
     m = run_experiment(cfg).metrics
@@ -76,5 +75,5 @@ def test_joint_phase_reaches_the_structure_optimum(model_mat):
     w0, w1 = m["regions"][0], m["regions"][1]
     assert w0["controller_gain_error_db_max"] <= 3.0
     assert w0["controller_phase_error_deg_max"] <= 30.0
-    assert w1["controller_gain_error_db_max"] <= 3.5
+    assert w1["controller_gain_error_db_max"] <= 3.0
     assert w1["controller_phase_error_deg_max"] <= 30.0
