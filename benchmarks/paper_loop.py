@@ -6,7 +6,6 @@ import statistics
 import time
 
 import numpy as np
-from scipy import signal
 
 from .. import graphs
 from ..library import lti
@@ -58,16 +57,11 @@ def find_models(path: str | None = None):
 
 
 def paper_signals(P, S, n: int, seed: int = 0):
-    rng = np.random.default_rng(seed)
-    vib = np.zeros(n)
-    for f0 in (2000, 7000, 13000, 18000):
-        b, a = signal.iirpeak(f0, 20, fs=FS)
-        c = signal.lfilter(b, a, rng.standard_normal(n))
-        vib += c / np.std(c)
-    a_sig = S.simulate(vib)
-    vb = P.simulate(vib)
-    d = vb + 0.1 * np.std(vb) * rng.standard_normal(n)
-    return a_sig, d, rng.standard_normal(n)
+    """The NOTES scenario (:mod:`freqsep.library.scenario`) and a unit excitation sequence."""
+    from ..library.scenario import VibrationScenario, make_signals
+
+    sig = make_signals(VibrationScenario(), P, S, n, FS, seed)
+    return sig.a, sig.d, np.random.default_rng(seed + 1).standard_normal(n)
 
 
 def bench_paper_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
