@@ -49,8 +49,9 @@ METRICS_SCHEMA = {
             "|W_i - W_i*| / |W_i*| (W_i* the structure optimum)",
             "controller_gain_error_db_max": "max |20 log10 |W_i / W_i*|| over the inner half",
             "controller_phase_error_deg_max": "max |angle(W_i / W_i*)| over the inner half",
-            "controller_gain_error_db_peak": "the same at the band's vibration-weighted centre",
             "theta_q": "final W_i taps",
+            "theta_q_optimum": "taps of W_i* (the structure optimum)",
+            "attenuation_db": "the region band's PES power reduction, dB",
         }
     ],
 }

@@ -46,8 +46,11 @@ def test_metrics_have_the_documented_schema(seed0):
         assert key in m
     assert len(m["attenuation_db"]["per_band"]) == 4
     assert set(m["bounds_db"]) >= {"structure", "fullband_causal"}
+    from freqsep.experiment import METRICS_SCHEMA
+
+    assert set(m) >= set(METRICS_SCHEMA)
     for r in m["regions"]:
-        assert set(r) >= {"band_hz", "actuator", "model_error_median", "controller_error_median"}
+        assert set(r) == set(METRICS_SCHEMA["regions"][0])
     assert [r["actuator"] for r in m["regions"]] == ["vcm", "vcm", "ma", "ma"]
 
 
