@@ -64,10 +64,9 @@ def paper_signals(P, S, n: int, seed: int = 0):
     return sig.a, sig.d, np.random.default_rng(seed + 1).standard_normal(n)
 
 
-def bench_paper_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
-    acts, P, S, source = models or find_models()
-    a, d, w = paper_signals(P, S, n)
-    cfg = hp.PaperLoopConfig(warmup=20_000, min_dwell=20_000, max_dwell=60_000, check_every=5_000)
+def paper_spec(cfg: hp.PaperLoopConfig, actuators, P, S_D) -> graphs.FreqSepSpec:
+    """The FreqSepSpec whose graph computes what the hand-fused kernel does with ``cfg``
+    (regions 0-1 on "vcm", 2-3 on "ma")."""
     regions = [
         graphs.RegionSpec(actuator=act, excitation=g)
         for act, g in zip(["vcm", "vcm", "ma", "ma"], cfg.exc_gain, strict=True)
@@ -78,9 +77,16 @@ def bench_paper_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
         max_dwell=cfg.max_dwell,
         check_every=cfg.check_every,
     )
-    spec = graphs.FreqSepSpec(
-        fs=FS, actuators=acts, P=P, S_D=S, regions=regions, schedule=sched, record_every=100
+    return graphs.FreqSepSpec(
+        fs=FS, actuators=actuators, P=P, S_D=S_D, regions=regions, schedule=sched
     )
+
+
+def bench_paper_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
+    acts, P, S, source = models or find_models()
+    a, d, w = paper_signals(P, S, n)
+    cfg = hp.PaperLoopConfig(warmup=20_000, min_dwell=20_000, max_dwell=60_000, check_every=5_000)
+    spec = paper_spec(cfg, acts, P, S)
     fg = graphs.frequency_separation(spec, a, d, excitation=w)
     t0 = time.perf_counter()
     sim = fg.graph.compile()

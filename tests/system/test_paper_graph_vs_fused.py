@@ -5,6 +5,7 @@ from scipy import signal
 
 from freqsep import graphs
 from freqsep.benchmarks import handfused_paper as hp
+from freqsep.benchmarks.paper_loop import paper_spec
 from freqsep.library import lti
 
 FS = 41_760.0
@@ -23,25 +24,10 @@ def test_graph_equals_hand_fused_kernel(paper_models):
     d = vb + 0.1 * np.std(vb) * rng.standard_normal(n)
     w = rng.standard_normal(n)
     cfg = hp.PaperLoopConfig(warmup=8000, min_dwell=8000, max_dwell=24000, check_every=4000)
-    regions = [
-        graphs.RegionSpec(actuator=act, excitation=g)
-        for act, g in zip(["vcm", "vcm", "ma", "ma"], cfg.exc_gain, strict=True)
-    ]
-    sched = graphs.ScheduleSpec(
-        warmup=cfg.warmup,
-        min_dwell=cfg.min_dwell,
-        max_dwell=cfg.max_dwell,
-        check_every=cfg.check_every,
-    )
     R = {k: lti.DiscreteTF(*paper_models[m], FS) for k, m in (("vcm", "VCM"), ("ma", "MA"))}
-    spec = graphs.FreqSepSpec(
-        fs=FS,
-        actuators=R,
-        P=lti.DiscreteTF(*paper_models["TF_vib2pes"], FS),
-        S_D=lti.DiscreteTF(*paper_models["TF_vib2acc"], FS),
-        regions=regions,
-        schedule=sched,
-    )
+    P = lti.DiscreteTF(*paper_models["TF_vib2pes"], FS)
+    S_D = lti.DiscreteTF(*paper_models["TF_vib2acc"], FS)
+    spec = paper_spec(cfg, R, P, S_D)
     fg = graphs.frequency_separation(spec, acc, d, excitation=w)
     sim = fg.graph.compile()
     rec = sim.run(n)
