@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from .. import graphs
+from .. import application
 from ..library import lti
 from . import handfused_paper as hp
 
@@ -64,20 +64,20 @@ def paper_signals(P, S, n: int, seed: int = 0):
     return sig.a, sig.d, np.random.default_rng(seed + 1).standard_normal(n)
 
 
-def paper_spec(cfg: hp.PaperLoopConfig, actuators, P, S_D) -> graphs.FreqSepSpec:
+def paper_spec(cfg: hp.PaperLoopConfig, actuators, P, S_D) -> application.FreqSepSpec:
     """The FreqSepSpec whose graph computes what the hand-fused kernel does with ``cfg``
     (regions 0-1 on "vcm", 2-3 on "ma")."""
     regions = [
-        graphs.RegionSpec(actuator=act, excitation=g)
+        application.RegionSpec(actuator=act, excitation=g)
         for act, g in zip(["vcm", "vcm", "ma", "ma"], cfg.exc_gain, strict=True)
     ]
-    sched = graphs.ScheduleSpec(
+    sched = application.ScheduleSpec(
         warmup=cfg.warmup,
         min_dwell=cfg.min_dwell,
         max_dwell=cfg.max_dwell,
         check_every=cfg.check_every,
     )
-    return graphs.FreqSepSpec(
+    return application.FreqSepSpec(
         fs=FS, actuators=actuators, P=P, S_D=S_D, regions=regions, schedule=sched
     )
 
@@ -87,7 +87,7 @@ def bench_paper_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
     a, d, w = paper_signals(P, S, n)
     cfg = hp.PaperLoopConfig(warmup=20_000, min_dwell=20_000, max_dwell=60_000, check_every=5_000)
     spec = paper_spec(cfg, acts, P, S)
-    fg = graphs.frequency_separation(spec, a, d, excitation=w)
+    fg = application.frequency_separation(spec, a, d, excitation=w)
     t0 = time.perf_counter()
     sim = fg.graph.compile()
     sim.run(0)
@@ -100,7 +100,7 @@ def bench_paper_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
 
     def run_graph():
         sim.reset()
-        return sim.run(n)["pes"]
+        return sim.run(n)[fg.names.probe("pes")]
 
     def run_fused():
         return hp.run_paper_loop(a, d, w, fg.filters, plants, [0, 0, 1, 1], cfg).e

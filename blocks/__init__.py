@@ -7,18 +7,18 @@ from .feedforward import FilteredReference, FxRLSController
 from .fir import FIR, FIRBank
 from .identification import NLMSIdentifier, SubbandIdentifier
 from .iir import IIR
+from .joint import (
+    CrossCorrelationIdentifier,
+    FIRReference,
+    FxRLSFollower,
+    JointFxRLSController,
+)
 from .probe import Probe
 from .rls import RLS
 from .routing import Delay, Demux, Mux, TappedDelay
 from .scheduling import RegionScheduler
 from .sources import ArraySource, Constant, Sine, WhiteNoise
 from .statespace import StateSpace
-from .xcorr import (
-    CrossCorrelationIdentifier,
-    FIRReference,
-    FxRLSFollower,
-    JointFxRLSController,
-)
 
 __all__ = [
     "Block",

@@ -10,13 +10,13 @@ from .values import as_array
 
 @kernel
 def _gain_scalar(k, p, s, u):
-    return (p[0][0, 0] * u,)
+    return (p.k[0, 0] * u,)
 
 
 @kernel
 def _gain_elementwise(k, p, s, u):
-    g = p[0][0, 0]
-    y = s[0]
+    g = p.k[0, 0]
+    y = s.out
     for i in range(y.shape[0]):
         y[i] = g * u[i]
     return (y,)
@@ -24,9 +24,9 @@ def _gain_elementwise(k, p, s, u):
 
 @kernel
 def _gain_matrix_vec(k, p, s, u):
-    K = p[0]
-    x = as_array(u, s[1])
-    y = s[0]
+    K = p.k
+    x = as_array(u, s.tmp)
+    y = s.out
     for i in range(K.shape[0]):
         acc = 0.0
         for j in range(K.shape[1]):
@@ -37,8 +37,8 @@ def _gain_matrix_vec(k, p, s, u):
 
 @kernel
 def _gain_matrix_scalar(k, p, s, u):
-    K = p[0]
-    x = as_array(u, s[1])
+    K = p.k
+    x = as_array(u, s.tmp)
     acc = 0.0
     for j in range(K.shape[1]):
         acc += K[0, j] * x[j]
@@ -79,7 +79,7 @@ class Gain(Block):
 
 @kernel
 def _sum_scalar(k, p, s, u):
-    sg = p[0]
+    sg = p.signs
     acc = 0.0
     for j in range(len(u)):
         if sg[j] > 0.0:
@@ -106,8 +106,8 @@ def _sum_mp(k, p, s, u):
 
 @kernel
 def _sum_vector(k, p, s, u):
-    sg = p[0]
-    y = s[0]
+    sg = p.signs
+    y = s.out
     y[:] = 0.0
     for j in range(len(u)):
         x = u[j]

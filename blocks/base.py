@@ -1,19 +1,32 @@
 """The block contract.
 
-A block is a small Python object that *declares* what the graph compiler needs and carries two
-Numba kernels that do the per-sample arithmetic:
+A block is a small Python object that *declares* what the graph compiler needs and carries up to
+two Numba kernels that do the per-sample arithmetic:
 
 * ``inputs`` / ``outputs``: ordered :class:`Port` declarations (name, width). Each input port says
   whether it has *direct feedthrough*, i.e. whether the block's output at sample ``k`` depends on
-  that input at the same sample ``k``.
-* ``params``: an ordered mapping ``name -> ndarray`` of constant data (coefficients, tables).
+  that input at the same sample ``k``. An input of width ``None`` takes the width of the output
+  that drives it; the block learns it in :meth:`Block.bind_widths`.
+* ``params``: an ordered mapping ``name -> ndarray`` of constant data (coefficients, settings).
 * ``state``: an ordered mapping ``name -> ndarray`` of the initial state (float64 for every
   adaptive quantity; int64 counters allowed). The simulation owns copies of it.
+  Keys of both are identifiers without a leading ``_`` and without ``__``.
 * ``output_kernel(k, p, s, *u_ft) -> tuple``: the block's outputs at sample ``k`` from its state
   ``s`` and its *feedthrough* inputs ``u_ft`` (in port order). It must not change ``s`` except
-  for writing into output buffers.
+  for writing into output buffers. A *sink* (a block with no outputs) has ``output_kernel =
+  None``.
 * ``update_kernel(k, p, s, *u) -> None``: next state from state and *all* inputs (in port order);
   ``None`` for a block without state to update.
+
+Inside a kernel, ``p`` and ``s`` are named tuples whose fields are the keys of ``params`` and
+``state``: a kernel reads ``s.theta``, ``s.P`` and ``p.lam`` (a 1-element array for a scalar:
+``p.lam[0]``), never ``s[3]``. Reading a key the block does not declare is a Numba
+``TypingError`` at compile time ("Unknown attribute 'x' of type Record__...").
+
+Kernels never allocate: they are compiled with ``_nrt=False`` (no reference-counted memory), so
+``np.zeros``, ``np.empty``, slicing arithmetic that makes a new array (``a + b`` on arrays) or a
+list fail to compile with a Numba ``TypingError`` ("No implementation of function ... zeros").
+Keep scratch buffers in ``state`` and loop over elements.
 
 Values on ports: a width-1 port carries a float64 scalar, a wider port a C-contiguous 1-D float64
 array. An array returned by an output kernel must be a buffer the block's update kernel does not
@@ -27,6 +40,10 @@ At each sample the compiled graph evaluates every output kernel in topological o
 feedthrough graph, then every update kernel (Simulink semantics). A new block is one class in one
 module of its family; kernels must be module-level functions decorated with :func:`kernel` so
 that the graph compiler can import them by name and Numba can cache them.
+:func:`freqsep.testing.check_block` checks a block against this contract.
+
+A block that produces a result for :meth:`Simulation.run` (a sink such as ``Probe``) returns it
+from :meth:`Block.result`; ``prepare`` may allocate the buffer its kernel writes into.
 """
 
 from __future__ import annotations
@@ -39,6 +56,8 @@ from typing import Any
 
 import numpy as np
 from numba import njit
+
+from .records import valid_field
 
 
 def kernel(fn: Callable | None = None, *, inline: bool = True) -> Callable:
@@ -65,10 +84,13 @@ class BlockError(ValueError):
 
 @dataclass(frozen=True)
 class Port:
-    """A named port of ``width`` float64 values; ``feedthrough`` matters for inputs only."""
+    """A named port of ``width`` float64 values; ``feedthrough`` matters for inputs only.
+
+    ``width=None`` (inputs only): the width of the output that drives the port.
+    """
 
     name: str
-    width: int = 1
+    width: int | None = 1
     feedthrough: bool = True
 
 
@@ -97,13 +119,21 @@ class Block:
         self.state: dict[str, np.ndarray] = {
             k: np.ascontiguousarray(v) for k, v in (state or {}).items()
         }
+        for what, table in (("params", self.params), ("state", self.state)):
+            for key in table:
+                if not valid_field(key):
+                    raise BlockError(
+                        f"{self.kind}: {what} key {key!r} must be an identifier without a "
+                        "leading '_' or '__' (kernels read it as a field: s.key, p.key)"
+                    )
+        for port in self.outputs:
+            if port.width is None:
+                raise BlockError(f"{self.kind}: output '{port.name}' needs a width")
+        if self.outputs and self.output_kernel is None:
+            raise BlockError(f"{self.kind}: a block with outputs needs an output_kernel")
         if fs is not None:
             fs = positive_float(self, "fs", fs)
         self.fs = fs
-        if not self.params:
-            self.params["_none"] = np.zeros(1)
-        if not self.state:
-            self.state["_none"] = np.zeros(1)
 
     # -- introspection -------------------------------------------------------------------
     @property
@@ -122,6 +152,16 @@ class Block:
     # -- runtime hooks -------------------------------------------------------------------
     def bind(self, fs: float) -> None:
         """Called at compile time with the graph's sample rate (blocks that need it override)."""
+
+    def bind_widths(self, widths: Mapping[str, int]) -> None:
+        """Called by validation with the width of every input port (``None`` ports resolved)."""
+        self.input_widths = dict(widths)
+
+    def result(
+        self, params: dict[str, np.ndarray], state: dict[str, np.ndarray], runtime: dict
+    ) -> np.ndarray | None:
+        """What :meth:`Simulation.run` returns under this block's name after a run, or ``None``."""
+        return None
 
     def prepare(
         self,

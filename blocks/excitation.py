@@ -10,22 +10,22 @@ from .lines import line_push, line_state
 
 @kernel
 def _white_output(k, p, s, level, band):
-    return (level * p[0][k - p[1][0]],)
+    return (level * p.w[k - p.start[0]],)
 
 
 @kernel
 def _white_output_w(k, p, s, level, band):
-    w = p[0][k - p[1][0]]
+    w = p.w[k - p.start[0]]
     return (level * w, w)
 
 
 @kernel
 def _band_value(p, s, level, band, w):
-    H = p[2]
+    H = p.taps
     b = int(band)
     if b < 0 or b >= H.shape[0] or level == 0.0:
         return 0.0
-    line, h = s[0], s[1]
+    line, h = s.line, s.head
     acc = H[b, 0] * w
     for j in range(1, H.shape[1]):
         acc += H[b, j] * line[h[0] + j - 1]
@@ -34,18 +34,18 @@ def _band_value(p, s, level, band, w):
 
 @kernel
 def _band_output(k, p, s, level, band):
-    return (_band_value(p, s, level, band, p[0][k - p[1][0]]),)
+    return (_band_value(p, s, level, band, p.w[k - p.start[0]]),)
 
 
 @kernel
 def _band_output_w(k, p, s, level, band):
-    w = p[0][k - p[1][0]]
+    w = p.w[k - p.start[0]]
     return (_band_value(p, s, level, band, w), w)
 
 
 @kernel
 def _band_update(k, p, s, level, band):
-    line_push(s[0], s[1], p[0][k - p[1][0]])
+    line_push(s.line, s.head, p.w[k - p.start[0]])
 
 
 @kernel

@@ -13,8 +13,8 @@ from .rls import rls_step
 @kernel
 def _xref_value(s, th):
     # x(k) = sum_j thB_j a(k-j) + sum_j thA_j x(k-j), j >= 1 (B terms first, then A terms)
-    al, ah, xl, xh, dims = s[0], s[1], s[2], s[3], s[4]
-    n_a, n_b = dims[0], dims[1]
+    al, ah, xl, xh = s.a_line, s.a_head, s.x_line, s.x_head
+    n_a, n_b = s.n_a[0], s.n_b[0]
     acc = 0.0
     for j in range(n_b):
         acc += th[n_a + j] * al[ah[0] + j]
@@ -31,8 +31,8 @@ def _xref_output(k, p, s, theta):
 @kernel
 def _xref_update(k, p, s, a, theta):
     x = _xref_value(s, theta)
-    line_push(s[0], s[1], a)
-    line_push(s[2], s[3], x)
+    line_push(s.a_line, s.a_head, a)
+    line_push(s.x_line, s.x_head, x)
 
 
 class FilteredReference(Block):
@@ -67,7 +67,8 @@ class FilteredReference(Block):
                 "a_head": ah,
                 "x_line": xl,
                 "x_head": xh,
-                "dims": np.array([self.n_a, self.n_b], dtype=np.int64),
+                "n_a": np.array([self.n_a], dtype=np.int64),
+                "n_b": np.array([self.n_b], dtype=np.int64),
             },
             fs=fs,
         )
@@ -75,7 +76,7 @@ class FilteredReference(Block):
 
 @kernel
 def _ctrl_output(k, p, s, a):
-    theta, al, ah, out = s[0], s[2], s[3], s[8]
+    theta, al, ah, out = s.theta, s.a_line, s.a_head, s.theta_out
     acc = 0.0
     acc += theta[0] * a
     for j in range(1, theta.shape[0]):
@@ -87,19 +88,20 @@ def _ctrl_output(k, p, s, a):
 
 @kernel
 def _ctrl_output_scalar(k, p, s, a):
-    theta = s[0]
+    theta = s.theta
     return (0.0 + theta[0] * a, theta[0])
 
 
 @kernel
 def _ctrl_update(k, p, s, a, x, e, enable):
-    theta, P, al, ah, xl, xh, phi, Pphi = s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7]
-    D = s[9][0]
+    theta, P, al, ah, xl, xh = s.theta, s.P, s.a_line, s.a_head, s.x_line, s.x_head
+    phi, Pphi = s.phi, s.Pphi
+    D = s.delay[0]
     if enable > 0.5:
         for j in range(theta.shape[0]):
             lag = D + j
             phi[j] = x if lag == 0 else xl[xh[0] + lag - 1]
-        rls_step(theta, P, phi, -e, p[0][0], p[0][1], Pphi)
+        rls_step(theta, P, phi, -e, p.lam[0], p.trace_max[0], Pphi)
     line_push(al, ah, a)
     line_push(xl, xh, x)
 
@@ -158,7 +160,7 @@ class FxRLSController(Block):
                 Port("enable", 1, feedthrough=False),
             ],
             outputs=[Port("u", 1), Port("theta", self.n_q)],
-            params={"settings": np.array([lam, tmax])},
+            params={"lam": np.array([lam]), "trace_max": np.array([tmax])},
             state={
                 "theta": np.zeros(self.n_q),
                 "P": np.eye(self.n_q) * p0,

@@ -10,9 +10,9 @@ from .lines import line_push, line_state
 
 @kernel
 def _fir_output(k, p, s, u):
-    b = p[0]
-    line = s[0]
-    h = s[1][0]
+    b = p.taps
+    line = s.line
+    h = s.head[0]
     acc = b[0] * u
     for j in range(1, b.shape[0]):
         acc += b[j] * line[h + j - 1]
@@ -21,9 +21,9 @@ def _fir_output(k, p, s, u):
 
 @kernel
 def _fir_output_delayed(k, p, s):
-    b = p[0]
-    line = s[0]
-    h = s[1][0]
+    b = p.taps
+    line = s.line
+    h = s.head[0]
     acc = 0.0
     for j in range(1, b.shape[0]):
         acc += b[j] * line[h + j - 1]
@@ -32,7 +32,7 @@ def _fir_output_delayed(k, p, s):
 
 @kernel
 def _line_update(k, p, s, u):
-    line_push(s[0], s[1], u)
+    line_push(s.line, s.head, u)
 
 
 def _line_state(n_taps: int) -> dict[str, np.ndarray]:
@@ -110,37 +110,37 @@ def _bank_all(H, line, h, u, y):
 
 @kernel
 def _bank_output(k, p, s, u):
-    y = s[2]
-    _bank_all(p[0], s[0], s[1][0], u, y)
+    y = s.out
+    _bank_all(p.taps, s.line, s.head[0], u, y)
     return (y,)
 
 
 @kernel
 def _bank_output_delayed(k, p, s):
     # H[:, 0] == 0 for every band, so the current input does not matter
-    y = s[2]
-    _bank_all(p[0], s[0], s[1][0], 0.0, y)
+    y = s.out
+    _bank_all(p.taps, s.line, s.head[0], 0.0, y)
     return (y,)
 
 
 @kernel
 def _bank_select_output(k, p, s, u, sel):
     # Only the selected band is filtered (the others output 0): the row for index `sel` is
-    # p[1][sel] (-1: none). The delay line is always kept, so the selected output is exact.
-    H, rows = p[0], p[1]
-    y = s[2]
+    # p.rows[sel] (-1: none). The delay line is always kept, so the selected output is exact.
+    H, rows = p.taps, p.rows
+    y = s.out
     for m in range(y.shape[0]):
         y[m] = 0.0
     i = int(sel)
     if 0 <= i < rows.shape[0] and rows[i] >= 0:
         m = rows[i]
-        _bank_rows(H, s[0], s[1][0], u, y, m, m + 1)
+        _bank_rows(H, s.line, s.head[0], u, y, m, m + 1)
     return (y,)
 
 
 @kernel
 def _select_update(k, p, s, u, sel):
-    line_push(s[0], s[1], u)
+    line_push(s.line, s.head, u)
 
 
 class FIRBank(Block):

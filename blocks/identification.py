@@ -12,8 +12,9 @@ from .rls import rls_step
 @kernel
 def _regressor(s, a_now):
     # phi_S(k) = [e_i(k-1..k-nA), u_i(k-1..k-nB), a_i(k..k-nM+1)]
-    el, eh, ul, uh, al, ah, phi, dims = s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9]
-    nA, nB, nM = dims[0], dims[1], dims[2]
+    el, eh, ul, uh, al, ah = s.e_line, s.e_head, s.u_line, s.u_head, s.a_line, s.a_head
+    phi = s.phi
+    nA, nB, nM = s.n_a[0], s.n_b[0], s.n_m[0]
     for j in range(nA):
         phi[j] = el[eh[0] + j]
     for j in range(nB):
@@ -26,9 +27,9 @@ def _regressor(s, a_now):
 
 @kernel
 def _ident_output(k, p, s, e, a):
-    theta = s[0]
+    theta = s.theta
     phi = _regressor(s, a)
-    out = s[10]
+    out = s.theta_out
     acc = 0.0
     for i in range(theta.shape[0]):
         acc += theta[i] * phi[i]
@@ -38,16 +39,16 @@ def _ident_output(k, p, s, e, a):
 
 @kernel
 def _ident_update(k, p, s, e, u, a, enable):
-    theta = s[0]
+    theta = s.theta
     if enable > 0.5:
         phi = _regressor(s, a)
         acc = 0.0
         for i in range(theta.shape[0]):
             acc += theta[i] * phi[i]
-        rls_step(theta, s[1], phi, e - acc, p[0][0], p[0][1], s[11])
-    line_push(s[2], s[3], e)
-    line_push(s[4], s[5], u)
-    line_push(s[6], s[7], a)
+        rls_step(theta, s.P, phi, e - acc, p.lam[0], p.trace_max[0], s.Pphi)
+    line_push(s.e_line, s.e_head, e)
+    line_push(s.u_line, s.u_head, u)
+    line_push(s.a_line, s.a_head, a)
 
 
 class SubbandIdentifier(Block):
@@ -107,7 +108,7 @@ class SubbandIdentifier(Block):
                 Port("enable", 1, feedthrough=False),
             ],
             outputs=[Port("theta", n), Port("error", 1)],
-            params={"settings": np.array([lam, tmax])},
+            params={"lam": np.array([lam]), "trace_max": np.array([tmax])},
             state={
                 "theta": th.copy(),
                 "P": np.eye(n) * p0,
@@ -118,7 +119,9 @@ class SubbandIdentifier(Block):
                 "a_line": al,
                 "a_head": ah,
                 "phi": np.zeros(n),
-                "dims": np.array([self.n_a, self.n_b, self.n_m], dtype=np.int64),
+                "n_a": np.array([self.n_a], dtype=np.int64),
+                "n_b": np.array([self.n_b], dtype=np.int64),
+                "n_m": np.array([self.n_m], dtype=np.int64),
                 "theta_out": np.zeros(n),
                 "Pphi": np.zeros(n),
             },
@@ -142,20 +145,20 @@ class SubbandIdentifier(Block):
 
 @kernel
 def _nlms_update(k, p, s, e, u, a, enable):
-    theta = s[0]
+    theta = s.theta
     if enable > 0.5:
         phi = _regressor(s, a)
         acc = 0.0
-        nrm = p[0][1]
+        nrm = p.delta[0]
         for i in range(theta.shape[0]):
             acc += theta[i] * phi[i]
             nrm += phi[i] * phi[i]
-        g = p[0][0] * (e - acc) / nrm
+        g = p.mu[0] * (e - acc) / nrm
         for i in range(theta.shape[0]):
             theta[i] += g * phi[i]
-    line_push(s[2], s[3], e)
-    line_push(s[4], s[5], u)
-    line_push(s[6], s[7], a)
+    line_push(s.e_line, s.e_head, e)
+    line_push(s.u_line, s.u_head, u)
+    line_push(s.a_line, s.a_head, a)
 
 
 class NLMSIdentifier(SubbandIdentifier):
@@ -174,4 +177,5 @@ class NLMSIdentifier(SubbandIdentifier):
         mu = positive_float(self, "mu", mu)
         if mu >= 2.0:
             raise fail(self, "mu", "in (0, 2)", mu)
-        self.params["settings"] = np.array([mu, positive_float(self, "delta", delta)])
+        delta = positive_float(self, "delta", delta)
+        self.params = {"mu": np.array([mu]), "delta": np.array([delta])}

@@ -24,8 +24,8 @@ _DELAY_SECTION = np.array([0.0, 1.0, 0.0, 1.0, 0.0, 0.0])
 
 @kernel
 def _cascade_output(k, p, s, u):
-    sos = p[0]
-    z = s[0]
+    sos = p.sos
+    z = s.z
     x = u
     for i in range(sos.shape[0]):
         x = sos[i, 0] * x + z[i, 0] if sos[i, 0] != 0.0 else z[i, 0]
@@ -35,8 +35,8 @@ def _cascade_output(k, p, s, u):
 @kernel
 def _cascade_output_delayed(k, p, s):
     # Some section has b0 = 0, so the output does not depend on u: evaluate with u = 0.
-    sos = p[0]
-    z = s[0]
+    sos = p.sos
+    z = s.z
     x = 0.0
     for i in range(sos.shape[0]):
         x = sos[i, 0] * x + z[i, 0] if sos[i, 0] != 0.0 else z[i, 0]
@@ -45,8 +45,8 @@ def _cascade_output_delayed(k, p, s):
 
 @kernel
 def _cascade_update(k, p, s, u):
-    sos = p[0]
-    z = s[0]
+    sos = p.sos
+    z = s.z
     x = u
     for i in range(sos.shape[0]):
         y = sos[i, 0] * x + z[i, 0] if sos[i, 0] != 0.0 else z[i, 0]
@@ -57,19 +57,19 @@ def _cascade_update(k, p, s, u):
 
 @kernel
 def _biquad_output(k, p, s, u):
-    c = p[0]
-    return (c[0, 0] * u + s[0][0, 0],)
+    c = p.sos
+    return (c[0, 0] * u + s.z[0, 0],)
 
 
 @kernel
 def _biquad_output_delayed(k, p, s):
-    return (s[0][0, 0],)
+    return (s.z[0, 0],)
 
 
 @kernel
 def _biquad_update(k, p, s, u):
-    c = p[0]
-    z = s[0]
+    c = p.sos
+    z = s.z
     y = c[0, 0] * u + z[0, 0] if c[0, 0] != 0.0 else z[0, 0]
     z[0, 0] = c[0, 1] * u - c[0, 4] * y + z[0, 1]
     z[0, 1] = c[0, 2] * u - c[0, 5] * y
@@ -77,9 +77,9 @@ def _biquad_update(k, p, s, u):
 
 @kernel
 def _parallel_output(k, p, s, u):
-    sos = p[0]
-    z = s[0]
-    y = p[1][0] * u
+    sos = p.sos
+    z = s.z
+    y = p.direct[0] * u
     for i in range(sos.shape[0]):
         y += sos[i, 0] * u + z[i, 0]
     return (y,)
@@ -87,8 +87,8 @@ def _parallel_output(k, p, s, u):
 
 @kernel
 def _parallel_output_delayed(k, p, s):
-    sos = p[0]
-    z = s[0]
+    sos = p.sos
+    z = s.z
     y = 0.0
     for i in range(sos.shape[0]):
         y += z[i, 0]
@@ -97,8 +97,8 @@ def _parallel_output_delayed(k, p, s):
 
 @kernel
 def _parallel_update(k, p, s, u):
-    sos = p[0]
-    z = s[0]
+    sos = p.sos
+    z = s.z
     for i in range(sos.shape[0]):
         y = sos[i, 0] * u + z[i, 0]
         z[i, 0] = sos[i, 1] * u - sos[i, 4] * y + z[i, 1]
@@ -107,19 +107,19 @@ def _parallel_update(k, p, s, u):
 
 @kernel
 def _direct_output(k, p, s, u):
-    return (p[0][0] * u + s[0][0],)
+    return (p.b[0] * u + s.z[0],)
 
 
 @kernel
 def _direct_output_delayed(k, p, s):
-    return (s[0][0],)
+    return (s.z[0],)
 
 
 @kernel
 def _direct_update(k, p, s, u):
-    b = p[0]
-    a = p[1]
-    z = s[0]
+    b = p.b
+    a = p.a
+    z = s.z
     n = z.shape[0]
     y = b[0] * u + z[0]
     for i in range(n - 1):

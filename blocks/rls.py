@@ -50,9 +50,9 @@ def rls_step(theta, P, phi, e, lam, trace_max, Pphi):
 
 @kernel
 def _rls_output(k, p, s, phi, target):
-    theta = s[0]
-    v = as_array(phi, s[3])
-    out = s[2]
+    theta = s.theta
+    v = as_array(phi, s.phi)
+    out = s.theta_out
     acc = 0.0
     for i in range(theta.shape[0]):
         acc += theta[i] * v[i]
@@ -62,18 +62,18 @@ def _rls_output(k, p, s, phi, target):
 
 @kernel
 def _rls_output_scalar(k, p, s, phi, target):
-    theta = s[0]
+    theta = s.theta
     return (theta[0], target - theta[0] * phi)
 
 
 @kernel
 def _rls_update(k, p, s, phi, target):
-    theta = s[0]
-    v = as_array(phi, s[3])
+    theta = s.theta
+    v = as_array(phi, s.phi)
     acc = 0.0
     for i in range(theta.shape[0]):
         acc += theta[i] * v[i]
-    rls_step(theta, s[1], v, target - acc, p[0][0], p[0][1], s[4])
+    rls_step(theta, s.P, v, target - acc, p.lam[0], p.trace_max[0], s.Pphi)
 
 
 @kernel
@@ -136,7 +136,7 @@ class RLS(Block):
         super().__init__(
             inputs=inputs,
             outputs=[Port("theta", n), Port("error", 1)],
-            params={"settings": np.array([lam, tmax])},
+            params={"lam": np.array([lam]), "trace_max": np.array([tmax])},
             state={
                 "theta": th.copy(),
                 "P": P0.copy(),

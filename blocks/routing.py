@@ -12,14 +12,14 @@ from .values import put
 
 @kernel
 def _delay_output_scalar(k, p, s):
-    return (s[0][s[1][0], 0],)
+    return (s.ring[s.head[0], 0],)
 
 
 @kernel
 def _delay_output_vector(k, p, s):
-    ring = s[0]
-    y = s[2]
-    h = s[1][0]
+    ring = s.ring
+    y = s.out
+    h = s.head[0]
     for i in range(y.shape[0]):
         y[i] = ring[h, i]
     return (y,)
@@ -27,12 +27,12 @@ def _delay_output_vector(k, p, s):
 
 @kernel
 def _delay_update(k, p, s, u):
-    ring = s[0]
-    h = s[1][0]
-    put(s[3], 0, u)
+    ring = s.ring
+    h = s.head[0]
+    put(s.scratch, 0, u)
     for i in range(ring.shape[1]):
-        ring[h, i] = s[3][i]
-    s[1][0] = (h + 1) % ring.shape[0]
+        ring[h, i] = s.scratch[i]
+    s.head[0] = (h + 1) % ring.shape[0]
 
 
 @kernel
@@ -73,9 +73,9 @@ class Delay(Block):
 
 @kernel
 def _taps_output(k, p, s, u):
-    line = s[0]
-    h = s[1][0]
-    y = s[2]
+    line = s.line
+    h = s.head[0]
+    y = s.out
     y[0] = u
     for j in range(1, y.shape[0]):
         y[j] = line[h + j - 1]
@@ -84,7 +84,7 @@ def _taps_output(k, p, s, u):
 
 @kernel
 def _taps_update(k, p, s, u):
-    line_push(s[0], s[1], u)
+    line_push(s.line, s.head, u)
 
 
 class TappedDelay(Block):
@@ -119,9 +119,9 @@ class TappedDelay(Block):
 
 @kernel
 def _taps_output_delayed(k, p, s):
-    line = s[0]
-    h = s[1][0]
-    y = s[2]
+    line = s.line
+    h = s.head[0]
+    y = s.out
     for j in range(y.shape[0]):
         y[j] = line[h + j]
     return (y,)
@@ -129,14 +129,14 @@ def _taps_output_delayed(k, p, s):
 
 @kernel
 def _taps_output_delayed1(k, p, s):
-    return (s[0][s[1][0]],)
+    return (s.line[s.head[0]],)
 
 
 # Not @kernel: literal_unroll fails inside Numba's untyped inliner ("Invalid use of
 # literal_unroll with a function argument"), so this kernel is a plain (non-inlined) cached njit.
 @njit(cache=True, _nrt=False)
 def _mux_output(k, p, s, u):
-    y = s[0]
+    y = s.out
     i = 0
     for x in literal_unroll(u):
         i = put(y, i, x)

@@ -13,12 +13,13 @@ SEQUENTIAL, SIMULTANEOUS = 0, 1
 @kernel
 def _sched_output(k, p, s):
     # packed: identify_0..N-1, adapt_0..N-1, level_0..A-1, region, joint
-    act, gain, flags = p[0], p[1], p[2]
-    st, out = s[0], s[3]
+    act, gain = p.actuator, p.excitation
+    out = s.out
     n = act.shape[0]
     n_act = out.shape[0] - 2 * n - 2
-    r, phase = st[0], st[1]
-    idc, edc, mode = flags[0], flags[1], flags[2]
+    r, phase = s.region[0], s.phase[0]
+    idc, edc = p.identify_during_control[0], p.excite_during_control[0]
+    mode = p.mode[0]
     for i in range(out.shape[0]):
         out[i] = 0.0
     if r < n:
@@ -35,7 +36,7 @@ def _sched_output(k, p, s):
                     if gain[i] > out[2 * n + c]:
                         out[2 * n + c] = gain[i]
     out[2 * n + n_act] = r
-    if r >= n and s[5][0] == 1:
+    if r >= n and s.joint_phase[0] == 1:
         out[2 * n + n_act + 1] = 1.0
     return (out,)
 
@@ -61,27 +62,30 @@ def _set_event(events, i, j, value):
 
 @kernel
 def _sched_update(k, p, s, thetas):
-    act, times, flags, tol = p[0], p[3], p[2], p[4][0]
-    st, snaps, events, tmp, joint = s[0], s[1], s[2], s[4], s[5]
+    act, tol = p.actuator, p.tol[0]
+    snaps, events, tmp = s.snapshot, s.events, s.tmp
+    region, phase, elapsed = s.region, s.phase, s.elapsed
+    joint_phase, joint_elapsed = s.joint_phase, s.joint_elapsed
     n = act.shape[0]
-    r = st[0]
+    r = region[0]
     if r >= n:
-        if joint[0] == 1:
-            joint[1] += 1
-            if joint[1] >= times[4]:
-                joint[0] = 2
+        if joint_phase[0] == 1:
+            joint_elapsed[0] += 1
+            if joint_elapsed[0] >= p.joint_dwell[0]:
+                joint_phase[0] = 2
                 _set_event(events, n, 1, k + 1)
         return
-    warmup, min_dwell, max_dwell, every = times[0], times[1], times[2], times[3]
-    mode = flags[2]
-    st[2] += 1
-    t = st[2]
+    warmup, min_dwell = p.warmup_len[0], p.min_dwell[0]
+    max_dwell, every = p.max_dwell[0], p.check_every[0]
+    mode = p.mode[0]
+    elapsed[0] += 1
+    t = elapsed[0]
     lo = 0 if mode == SIMULTANEOUS else r
     hi = n if mode == SIMULTANEOUS else r + 1
-    if st[1] == 0:
+    if phase[0] == 0:
         if t >= warmup:
-            st[1] = 1
-            st[2] = 0
+            phase[0] = 1
+            elapsed[0] = 0
             for i in range(lo, hi):
                 events[i, 0] = k + 1
                 v = as_array(thetas[i], tmp)
@@ -100,11 +104,11 @@ def _sched_update(k, p, s, thetas):
     if done:
         for i in range(lo, hi):
             events[i, 1] = k + 1
-        st[0] = r + 1 if mode != SIMULTANEOUS else n
-        st[1] = 0
-        st[2] = 0
-        if st[0] >= n and times[4] > 0:
-            joint[0] = 1
+        region[0] = r + 1 if mode != SIMULTANEOUS else n
+        phase[0] = 0
+        elapsed[0] = 0
+        if region[0] >= n and p.joint_dwell[0] > 0:
+            joint_phase[0] = 1
             _set_event(events, n, 0, k + 1)
 
 
@@ -172,14 +176,14 @@ class RegionScheduler(Block):
         gain = np.asarray(excitation, dtype=float)
         if gain.shape != (n,) or np.any(gain < 0) or not np.all(np.isfinite(gain)):
             raise fail(self, "excitation", f"{n} levels >= 0 (one per region)", excitation)
-        times = [
-            whole(self, "warmup", warmup, 1),
-            whole(self, "min_dwell", min_dwell, 0),
-            whole(self, "max_dwell", max_dwell, 1),
-            whole(self, "check_every", check_every, 1),
-            whole(self, "joint_dwell", joint_dwell, 0),
-        ]
-        self.joint_dwell = times[4]
+        times = {
+            "warmup_len": whole(self, "warmup", warmup, 1),
+            "min_dwell": whole(self, "min_dwell", min_dwell, 0),
+            "max_dwell": whole(self, "max_dwell", max_dwell, 1),
+            "check_every": whole(self, "check_every", check_every, 1),
+            "joint_dwell": whole(self, "joint_dwell", joint_dwell, 0),
+        }
+        self.joint_dwell = times["joint_dwell"]
         tol = finite_float(self, "tol", tol)
         if tol <= 0:
             raise fail(self, "tol", "a number > 0", tol)
@@ -188,11 +192,12 @@ class RegionScheduler(Block):
         self.n_q = whole(self, "n_q", n_q, 1)
         self.region_actuator = act.astype(np.int64)
         self.mode = mode
-        flags = [
-            int(bool(identify_during_control)),
-            int(bool(excite_during_control)),
-            SIMULTANEOUS if mode == "simultaneous" else SEQUENTIAL,
-        ]
+        flags = {
+            "identify_during_control": int(bool(identify_during_control)),
+            "excite_during_control": int(bool(excite_during_control)),
+            "mode": SIMULTANEOUS if mode == "simultaneous" else SEQUENTIAL,
+        }
+        counter = np.zeros(1, dtype=np.int64)
         super().__init__(
             inputs=[Port(f"theta{i}", self.n_q, feedthrough=False) for i in range(n)],
             outputs=[Port(f"identify{i}", 1) for i in range(n)]
@@ -202,17 +207,23 @@ class RegionScheduler(Block):
             params={
                 "actuator": self.region_actuator,
                 "excitation": gain,
-                "flags": np.array(flags, dtype=np.int64),
-                "times": np.array(times, dtype=np.int64),
+                **{key: np.array([v], dtype=np.int64) for key, v in flags.items()},
+                **{key: np.array([v], dtype=np.int64) for key, v in times.items()},
                 "tol": np.array([tol]),
             },
             state={
-                "status": np.zeros(3, dtype=np.int64),
+                # the active region (N when done), its phase (0 identify, 1 control) and the
+                # samples spent in that phase
+                "region": counter.copy(),
+                "phase": counter.copy(),
+                "elapsed": counter.copy(),
                 "snapshot": np.zeros((n, self.n_q)),
                 "events": np.full((n + (self.joint_dwell > 0), 2), -1, dtype=np.int64),
                 "out": np.zeros(2 * n + n_act + 2),
                 "tmp": np.zeros(1),
-                "joint": np.zeros(2, dtype=np.int64),
+                # joint phase: 0 not begun, 1 running, 2 over; and the samples spent in it
+                "joint_phase": counter.copy(),
+                "joint_elapsed": counter.copy(),
             },
             fs=fs,
         )

@@ -12,7 +12,7 @@ from .base import Block, BlockError, Port, fail, finite_float, float_array, kern
 
 @kernel
 def _table_output(k, p, s):
-    return (p[0][k - p[1][0]],)
+    return (p.data[k - p.start[0]],)
 
 
 class ArraySource(Block):
@@ -92,7 +92,7 @@ class WhiteNoise(Block):
         super().__init__(
             outputs=[Port("out", w)],
             params={
-                "buffer": np.zeros((1,) if w == 1 else (1, w)),
+                "data": np.zeros((1,) if w == 1 else (1, w)),
                 "start": np.zeros(1, dtype=np.int64),
             },
             fs=fs,
@@ -102,14 +102,13 @@ class WhiteNoise(Block):
         rng = runtime.setdefault("rng", np.random.default_rng(self.seed))
         w = self.outputs[0].width
         shape = (n,) if w == 1 else (n, w)
-        params["buffer"] = rng.standard_normal(shape) * self.std + self.mean
+        params["data"] = rng.standard_normal(shape) * self.std + self.mean
         params["start"] = np.array([k0], dtype=np.int64)
 
 
 @kernel
 def _sine_output(k, p, s):
-    a = p[0]
-    return (a[0] * np.sin(a[1] * k + a[2]) + a[3],)
+    return (p.amplitude[0] * np.sin(p.omega[0] * k + p.phase[0]) + p.offset[0],)
 
 
 class Sine(Block):
@@ -128,24 +127,33 @@ class Sine(Block):
         self.freq_hz = finite_float(self, "freq_hz", freq_hz)
         self.phase = finite_float(self, "phase", phase)
         self.offset = finite_float(self, "offset", offset)
-        super().__init__(outputs=[Port("out", 1)], params={"coef": np.zeros(4)}, fs=fs)
+        super().__init__(
+            outputs=[Port("out", 1)],
+            params={
+                "amplitude": np.array([self.amplitude]),
+                "omega": np.zeros(1),
+                "phase": np.array([self.phase]),
+                "offset": np.array([self.offset]),
+            },
+            fs=fs,
+        )
         if fs is not None:
             self.bind(self.fs)
 
     def bind(self, fs: float) -> None:
         """Set the sample rate (the graph calls this at compile time)."""
         w = 2.0 * np.pi * self.freq_hz / fs
-        self.params["coef"] = np.array([self.amplitude, w, self.phase, self.offset])
+        self.params["omega"] = np.array([w])
 
 
 @kernel
 def _const_output(k, p, s):
-    return (p[0][0],)
+    return (p.value[0],)
 
 
 @kernel
 def _const_vec_output(k, p, s):
-    return (p[0],)
+    return (p.value,)
 
 
 class Constant(Block):

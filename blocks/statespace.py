@@ -10,10 +10,10 @@ from .values import as_array
 
 @kernel
 def _ss_output_vec(k, p, s, u):
-    C, D = p[2], p[3]
-    x = s[0]
-    v = as_array(u, s[2])
-    y = s[1]
+    C, D = p.C, p.D
+    x = s.x
+    v = as_array(u, s.u)
+    y = s.out
     for i in range(C.shape[0]):
         acc = 0.0
         for j in range(C.shape[1]):
@@ -26,9 +26,9 @@ def _ss_output_vec(k, p, s, u):
 
 @kernel
 def _ss_output_scalar(k, p, s, u):
-    C, D = p[2], p[3]
-    x = s[0]
-    v = as_array(u, s[2])
+    C, D = p.C, p.D
+    x = s.x
+    v = as_array(u, s.u)
     acc = 0.0
     for j in range(C.shape[1]):
         acc += C[0, j] * x[j]
@@ -39,9 +39,9 @@ def _ss_output_scalar(k, p, s, u):
 
 @kernel
 def _ss_output_vec_delayed(k, p, s):
-    C = p[2]
-    x = s[0]
-    y = s[1]
+    C = p.C
+    x = s.x
+    y = s.out
     for i in range(C.shape[0]):
         acc = 0.0
         for j in range(C.shape[1]):
@@ -52,8 +52,8 @@ def _ss_output_vec_delayed(k, p, s):
 
 @kernel
 def _ss_output_scalar_delayed(k, p, s):
-    C = p[2]
-    x = s[0]
+    C = p.C
+    x = s.x
     acc = 0.0
     for j in range(C.shape[1]):
         acc += C[0, j] * x[j]
@@ -62,10 +62,10 @@ def _ss_output_scalar_delayed(k, p, s):
 
 @kernel
 def _ss_update(k, p, s, u):
-    A, B = p[0], p[1]
-    x = s[0]
-    v = as_array(u, s[2])
-    xn = s[3]
+    A, B = p.A, p.B
+    x = s.x
+    v = as_array(u, s.u)
+    xn = s.x_next
     for i in range(A.shape[0]):
         acc = 0.0
         for j in range(A.shape[1]):

@@ -39,8 +39,8 @@ def _table(rows: list[tuple[str, str]]) -> str:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .config import default_config, load_config
-    from .experiment import METRICS_SCHEMA, run_experiment
+    from .application.config import default_config, load_config
+    from .application.experiment import METRICS_SCHEMA, run_experiment
 
     overrides = _overrides(args.set)
     if args.samples is not None:
@@ -96,7 +96,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _save_figures(res, out: Path) -> list[Path]:
-    from .library.plots import save_all
+    from .application.plots import save_all
 
     return save_all(res, out)
 

@@ -25,7 +25,6 @@ from typing import Any
 
 import numba
 
-from ..blocks.probe import Probe
 from .validation import Plan
 
 _KERNEL_HEADER = "import numpy as np\nfrom numba import njit\nfrom importlib import import_module\n"
@@ -39,7 +38,6 @@ class CompiledGraph:
     locate: Any
     source: str
     block_names: list[str]
-    probe_names: list[str]
     port_names: list[tuple[str, str]]
     path: Path | None
 
@@ -49,11 +47,10 @@ def _kernel_ref(fn) -> tuple[str, str]:
     return py.__module__, py.__qualname__
 
 
-def generate(plan: Plan) -> tuple[str, list[str], list[str], list[tuple[str, str]]]:
-    """Python source of the graph loop; also block order, probe order and port order."""
+def generate(plan: Plan) -> tuple[str, list[str], list[tuple[str, str]]]:
+    """Python source of the graph loop; also the block order and the port order."""
     blocks = plan.blocks
-    names = [n for n in plan.order if not isinstance(blocks[n], Probe)]
-    probes = [n for n in plan.order if isinstance(blocks[n], Probe)]
+    names = list(plan.order)
     bidx = {n: i for i, n in enumerate(names)}
     imports: dict[tuple[str, str], str] = {}
 
@@ -84,6 +81,8 @@ def generate(plan: Plan) -> tuple[str, list[str], list[str], list[tuple[str, str
     out_lines: list[tuple[str, list[str]]] = []
     for n in names:
         b = blocks[n]
+        if b.output_kernel is None:
+            continue
         i = bidx[n]
         args = ", ".join([f"k, P{i}, S{i}"] + inputs_of(n, True))
         outs = [var[(n, p.name)] for p in b.outputs]
@@ -103,30 +102,21 @@ def generate(plan: Plan) -> tuple[str, list[str], list[str], list[tuple[str, str
             lines.append(f"{ref(b.output_kernel)}({args})")
         out_lines.append((n, lines))
 
+    # Update kernels are independent of each other (each writes its own state from values
+    # already computed), so their order is free: sinks go first, so that their stores do not
+    # fall between another block's state update and that state's next read, which would keep
+    # the state out of registers across samples.
     upd_lines = []
-    for n in names:
+    for n in sorted(names, key=lambda n: bool(blocks[n].outputs)):
         if blocks[n].update_kernel is None:
             continue
         i = bidx[n]
         args = ", ".join([f"k, P{i}, S{i}"] + inputs_of(n, False))
         upd_lines.append(f"{ref(blocks[n].update_kernel)}({args})")
 
-    probe_lines = []
-    for j, n in enumerate(probes):
-        src = var[plan.driver[(n, "in")]]
-        dec = blocks[n].decimation
-        w = plan.probe_width[n]
-        idx = f"k - o{j}" if dec == 1 else f"k // {dec} - o{j}"
-        store = (
-            [f"R{j}[{idx}] = {src}"]
-            if w == 1
-            else [f"for q in range({w}):", f"    R{j}[{idx}, q] = {src}[q]"]
-        )
-        if dec > 1:
-            probe_lines += [f"if k % {dec} == 0:"] + ["    " + s for s in store]
-        else:
-            probe_lines += store
-
+    # One cheap test per sample: the sum of the outputs times 0.0 is NaN if any output is NaN or
+    # Inf. A sum of large finite values can also overflow; the locating pass then finds no
+    # non-finite output and the run goes on (Simulation._raise_non_finite).
     scalars = [v for v, w in widths.items() if w == 1]
     vectors = [v for v, w in widths.items() if w > 1]
     chk = []
@@ -135,11 +125,7 @@ def generate(plan: Plan) -> tuple[str, list[str], list[str], list[tuple[str, str
     for v in vectors:
         chk.append(f"chk += np.sum({v}) * 0.0")
 
-    sig = ", ".join(
-        ["n", "k0"]
-        + [f"P{i}, S{i}" for i in range(len(names))]
-        + [f"R{j}, o{j}" for j in range(len(probes))]
-    )
+    sig = ", ".join(["n", "k0"] + [f"P{i}, S{i}" for i in range(len(names))])
 
     def body(locate: bool) -> list[str]:
         name = "locate_graph" if locate else "run_graph"
@@ -163,7 +149,6 @@ def generate(plan: Plan) -> tuple[str, list[str], list[str], list[tuple[str, str
                         src.append(f"                return i, {bidx[n]}, {j}")
         if not locate:
             src += ["        " + s for s in chk]
-        src += ["        " + s for s in probe_lines]
         src += ["        " + s for s in upd_lines]
         src.append("    return -1, -1, -1" if locate else "    return chk")
         return src
@@ -173,7 +158,7 @@ def generate(plan: Plan) -> tuple[str, list[str], list[str], list[tuple[str, str
         for (mod, qual), alias in imports.items()
     ]
     lines = head + ["", "", "@GRAPH_JIT"] + body(False) + ["", "", "@GRAPH_JIT"] + body(True)
-    return "\n".join(lines) + "\n", names, probes, ports
+    return "\n".join(lines) + "\n", names, ports
 
 
 def _fingerprint(source: str) -> str:
@@ -214,16 +199,14 @@ def cache_dir() -> Path:
 
 def compile_plan(plan: Plan, *, debug: bool = False, cache: bool = True) -> CompiledGraph:
     """Generate and compile (or load) the graph loop for ``plan``."""
-    source, names, probes, ports = generate(plan)
+    source, names, ports = generate(plan)
     if debug:
         ns: dict[str, Any] = {"GRAPH_JIT": lambda f: f}
         exec(compile(_KERNEL_HEADER + source, "<freqsep-graph-debug>", "exec"), ns)  # noqa: S102
         for key, val in list(ns.items()):
             if key.startswith("K") and hasattr(val, "py_func"):
                 ns[key] = val.py_func
-        return CompiledGraph(
-            ns["run_graph"], ns["locate_graph"], source, names, probes, ports, None
-        )
+        return CompiledGraph(ns["run_graph"], ns["locate_graph"], source, names, ports, None)
     text = _KERNEL_HEADER + f"GRAPH_JIT = njit(cache={cache}, _nrt=False)\n\n" + source
     if cache:
         path = cache_dir() / f"fsgraph_{_fingerprint(text)}.py"
@@ -236,7 +219,7 @@ def compile_plan(plan: Plan, *, debug: bool = False, cache: bool = True) -> Comp
         module = ModuleType("fsgraph_nocache")
         exec(compile(text, "<freqsep-graph>", "exec"), module.__dict__)  # noqa: S102
         path = None
-    return CompiledGraph(module.run_graph, module.locate_graph, source, names, probes, ports, path)
+    return CompiledGraph(module.run_graph, module.locate_graph, source, names, ports, path)
 
 
 def _import_file(path: Path) -> ModuleType:

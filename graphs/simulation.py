@@ -9,11 +9,10 @@ from collections.abc import Callable, Mapping
 import numpy as np
 
 from ..blocks.base import Block
+from ..blocks.records import record
 from .compiler import compile_plan
-
-
-class NonFiniteError(FloatingPointError):
-    """A block produced NaN or Inf; the message names the block, the port and the sample."""
+from .errors import NonFiniteError
+from .validation import validate
 
 
 class Simulation:
@@ -27,7 +26,7 @@ class Simulation:
     def __init__(self, graph, *, debug: bool = False, cache: bool = True, chunk: int = 262_144):
         t0 = time.perf_counter()
         self.graph = graph
-        self.plan = graph.validate()
+        self.plan = validate(graph)
         for blk in self.plan.blocks.values():
             blk.bind(self.plan.fs)
         self.fs = self.plan.fs
@@ -35,7 +34,6 @@ class Simulation:
         self.chunk = max(int(chunk), 1)
         self._compiled = compile_plan(self.plan, debug=debug, cache=cache)
         self.order: list[str] = self._compiled.block_names
-        self.probes: list[str] = self._compiled.probe_names
         self.blocks: dict[str, Block] = {n: self.plan.blocks[n] for n in self.order}
         self.reset()
         self.build_seconds = time.perf_counter() - t0
@@ -91,8 +89,7 @@ class Simulation:
                 blk.prepare(n, self.k, self._params[name], self._state[name], self._runtime[name])
             except ValueError as exc:
                 raise type(exc)(f"block '{name}': {exc}") from None
-        records, offsets = self._allocate(n)
-        args = self._arguments(records, offsets)
+        args = self._arguments()
         if n == 0:
             self._compiled.run(0, self.k, *args)  # compiles (or loads from the cache)
         report = _progress_printer(n) if progress is True else (progress or None)
@@ -104,7 +101,7 @@ class Simulation:
             chk = self._compiled.run(m, self.k, *args)
             if chk != 0.0:
                 self._restore(snapshot)
-                self._raise_non_finite(m, args)
+                self._raise_non_finite(m, args)  # returns if every output was finite
             self.k += m
             if report:
                 report(self.k - start, n)
@@ -112,28 +109,19 @@ class Simulation:
         self.run_seconds += self.last_run_seconds
         if report is not None and progress is True:
             sys.stderr.write("\n")
-        return {name: records[j] for j, name in enumerate(self.probes)}
+        results = {}
+        for name, blk in self.blocks.items():
+            res = blk.result(self._params[name], self._state[name], self._runtime[name])
+            if res is not None:
+                results[name] = res
+        return results
 
     # -- internals -----------------------------------------------------------------------
-    def _allocate(self, n: int):
-        records, offsets = [], []
-        for name in self.probes:
-            dec = self.plan.blocks[name].decimation
-            first = -(-self.k // dec)
-            last = -(-(self.k + n) // dec)
-            w = self.plan.probe_width[name]
-            m = last - first
-            records.append(np.empty(m if w == 1 else (m, w)))
-            offsets.append(first if dec > 1 else self.k)
-        return records, offsets
-
-    def _arguments(self, records, offsets) -> list:
+    def _arguments(self) -> list:
         args: list = []
         for name in self.order:
-            args.append(tuple(self._params[name].values()))
-            args.append(tuple(self._state[name].values()))
-        for rec, off in zip(records, offsets, strict=True):
-            args += [rec, off]
+            args.append(record(self._params[name]))
+            args.append(record(self._state[name]))
         return args
 
     def _restore(self, snapshot) -> None:
@@ -142,18 +130,22 @@ class Simulation:
                 np.copyto(self._state[b][k], v)
 
     def _raise_non_finite(self, m: int, args) -> None:
+        """Rerun the chunk checking every output; raise at the first non-finite one.
+
+        If there is none (finite outputs whose sum overflowed), the rerun has advanced the
+        state exactly as the fast loop did, and this returns.
+        """
         i, b, p = self._compiled.locate(m, self.k, *args)
-        if i < 0:  # pragma: no cover - the fast loop and the locator disagree
-            raise NonFiniteError(
-                f"a non-finite value appeared between samples {self.k} and {self.k + m}"
-            )
+        if i < 0:
+            return
+        self.k += int(i)
         name = self.order[b]
         blk = self.blocks[name]
         port = blk.outputs[p].name
         raise NonFiniteError(
             f"block '{name}' ({blk.kind}) produced a non-finite value (NaN or Inf) on output "
-            f"'{port}' at sample {self.k + i}; the simulation stopped there (its state is that of "
-            f"sample {self.k + i}). Check the block's parameters and inputs, or reset()."
+            f"'{port}' at sample {self.k}; the simulation stopped there (its state is that of "
+            f"sample {self.k}). Check the block's parameters and inputs, or reset()."
         )
 
     def _check_name(self, name: str) -> None:
@@ -161,7 +153,7 @@ class Simulation:
             raise KeyError(f"no block named '{name}' (blocks: {', '.join(self.blocks)})")
 
     def __repr__(self) -> str:
-        return f"Simulation({len(self.order)} blocks, {len(self.probes)} probes, k={self.k})"
+        return f"Simulation({len(self.order)} blocks, k={self.k})"
 
 
 def _progress_printer(total: int) -> Callable[[int, int], None]:

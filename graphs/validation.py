@@ -8,20 +8,13 @@ feedthrough is declared per input port, so a loop through a block's non-feedthro
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import networkx as nx
 import numpy as np
 
 from ..blocks.base import Block, Port
-from ..blocks.probe import Probe
-
-if TYPE_CHECKING:
-    from .graph import Connection, Graph
-
-
-class GraphError(ValueError):
-    """An invalid graph; the message names the blocks and ports involved."""
+from .diagram import Connection, Diagram, flatten
+from .errors import GraphError
 
 
 @dataclass
@@ -33,49 +26,9 @@ class Plan:
     connections: list[Connection]
     order: list[str]
     driver: dict[tuple[str, str], tuple[str, str]] = field(default_factory=dict)
-    probe_width: dict[str, int] = field(default_factory=dict)
 
 
-def flatten(graph: Graph, prefix: str = "") -> tuple[dict[str, Block], list[Connection]]:
-    """Expand subgraphs: blocks ``outer/inner`` and the wires between them."""
-    from .graph import Connection, Graph
-
-    blocks: dict[str, Block] = {}
-    wires: list[Connection] = []
-    sub_in: dict[tuple[str, str], list[tuple[str, str]]] = {}
-    sub_out: dict[tuple[str, str], tuple[str, str]] = {}
-    for name, blk in graph.blocks.items():
-        full = prefix + name
-        if isinstance(blk, Graph):
-            if not np.isclose(blk.fs, graph.fs, rtol=1e-9):
-                raise GraphError(
-                    f"sample-rate mismatch: subgraph '{full}' runs at {blk.fs:g} Hz but its "
-                    f"parent '{graph.name}' at {graph.fs:g} Hz"
-                )
-            inner_blocks, inner_wires = flatten(blk, full + "/")
-            blocks.update(inner_blocks)
-            wires.extend(inner_wires)
-            for port, targets in blk._exposed_inputs.items():
-                sub_in[(name, port)] = [(f"{full}/{b}", p) for b, p in targets]
-            for port, (b, p) in blk._exposed_outputs.items():
-                sub_out[(name, port)] = (f"{full}/{b}", p)
-        else:
-            blocks[full] = blk
-
-    def source(b: str, p: str) -> tuple[str, str]:
-        return sub_out.get((b, p), (prefix + b, p))
-
-    def targets(b: str, p: str) -> list[tuple[str, str]]:
-        return sub_in.get((b, p), [(prefix + b, p)])
-
-    for c in graph.connections:
-        sb, sp = source(c.src, c.src_port)
-        for db, dp in targets(c.dst, c.dst_port):
-            wires.append(Connection(sb, sp, db, dp))
-    return blocks, wires
-
-
-def validate(graph: Graph) -> Plan:
+def validate(graph: Diagram) -> Plan:
     """Flatten and check ``graph``; raise :class:`GraphError` naming what is wrong."""
     blocks, wires = flatten(graph)
     if not blocks:
@@ -98,8 +51,8 @@ def validate(graph: Graph) -> Plan:
             )
         driver[key] = (c.src, c.src_port)
 
-    probe_width: dict[str, int] = {}
     for name, blk in blocks.items():
+        widths: dict[str, int] = {}
         for port in blk.inputs:
             if (name, port.name) not in driver:
                 raise GraphError(
@@ -108,16 +61,16 @@ def validate(graph: Graph) -> Plan:
                 )
             sb, sp = driver[(name, port.name)]
             sw = _out_port(blocks[sb], sp).width
-            if isinstance(blk, Probe):
-                probe_width[name] = sw
-            elif port.width != sw:
+            if port.width is not None and port.width != sw:
                 raise GraphError(
                     f"width mismatch: '{sb}.{sp}' has width {sw} but '{name}.{port.name}' "
                     f"expects width {port.width}"
                 )
+            widths[port.name] = sw
+        blk.bind_widths(widths)
 
     order = _execution_order(blocks, wires)
-    return Plan(graph.fs, blocks, wires, order, driver, probe_width)
+    return Plan(graph.fs, blocks, wires, order, driver)
 
 
 def _out_port(block: Block, name: str) -> Port:

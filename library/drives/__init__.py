@@ -27,7 +27,7 @@ from freqsep.library.drives.atsumi import (
     simulate_head_position,
 )
 from freqsep.library.drives.drive import Drive, DriveError
-from freqsep.library.drives.graph import (
+from freqsep.library.drives.loop import (
     benchmark_loop_graph,
     benchmark_sequences,
     benchmark_sources,

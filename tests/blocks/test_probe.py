@@ -37,7 +37,7 @@ def test_probe_takes_its_width_from_the_driving_port():
     x = np.random.default_rng(1).standard_normal((10, 4))
     rec = _probe_graph(x, 1).compile().run(10)
     assert rec["p"].shape == (10, 4)
-    assert blocks.Probe().inputs[0].width == 0
+    assert blocks.Probe().inputs[0].width is None  # inferred from the driver
     assert not blocks.Probe().inputs[0].feedthrough
 
 

@@ -141,6 +141,35 @@ def test_non_finite_output_stops_the_run_naming_block_port_and_sample():
     assert not np.isfinite(ref[31]) and np.isfinite(ref[30])
 
 
+def test_after_a_non_finite_stop_the_sample_counter_is_the_stop_sample():
+    x = np.ones(200)
+    g = graphs.Graph(fs=FS)
+    g.add("w", blocks.ArraySource(x))
+    g.add("grow", blocks.IIR.from_tf([1.0], [1.0, -1e10]))
+    g.add("y", blocks.Probe())
+    g.chain("w", "grow", "y")
+    sim = g.compile(chunk=64)
+    sim.run(20)  # a first, finite run: the stop is located inside the second
+    with pytest.raises(graphs.NonFiniteError, match="at sample 31"):
+        sim.run(180)
+    assert sim.samples == 31
+
+
+def test_large_finite_values_do_not_stop_the_run():
+    """Two outputs of 1e308 overflow their sum; no output is non-finite, so the run goes on."""
+    g = graphs.Graph(fs=FS)
+    g.add("a", blocks.Constant(1e308))
+    g.add("b", blocks.Constant(1e308))
+    g.add("ya", blocks.Probe())
+    g.add("yb", blocks.Probe())
+    g.connect("a", "ya")
+    g.connect("b", "yb")
+    sim = g.compile()
+    rec = sim.run(100)
+    assert sim.samples == 100
+    assert np.all(rec["ya"] == 1e308) and np.all(rec["yb"] == 1e308)
+
+
 def test_subgraph_is_flattened_and_behaves_as_a_block(noise):
     region = graphs.Graph(fs=FS, name="region")
     region.add("H", blocks.IIR.from_tf([0.0, 0.5, 0.2], [1.0, -1.2, 0.5]))

@@ -352,11 +352,11 @@ def test_graph_equals_single_rate_R_for_white_noise_at_the_vcm_feedforward():
     R = drives.benchmark(2).R("vcm")
     _, ref, _ = sg.dlsim((R.A, R.B, R.C, R.D, TS), x)
     ref = ref[:, 0]
-    assert np.max(np.abs(rec["probe_pes"] - ref)) < 1e-9 * np.max(np.abs(ref))
+    assert np.max(np.abs(rec["probe:pes"] - ref)) < 1e-9 * np.max(np.abs(ref))
     # the same through the micro-actuator point
     rec = _run_loop_graph(n, ff_ma=x)
     ref = drives.benchmark(2).R("ma").simulate(x)
-    assert np.max(np.abs(rec["probe_pes"] - ref)) < 1e-9 * np.max(np.abs(ref))
+    assert np.max(np.abs(rec["probe:pes"] - ref)) < 1e-9 * np.max(np.abs(ref))
 
 
 def test_graph_equals_P_and_S_D_for_vibration():
@@ -365,9 +365,9 @@ def test_graph_equals_P_and_S_D_for_vibration():
     rec = _run_loop_graph(n, vib=v)
     drv = drives.benchmark(2)
     ref = drv.P.simulate(v)
-    assert np.max(np.abs(rec["probe_pes"] - ref)) < 1e-9 * np.max(np.abs(ref))
+    assert np.max(np.abs(rec["probe:pes"] - ref)) < 1e-9 * np.max(np.abs(ref))
     acc = drv.S_D.simulate(v)
-    assert np.max(np.abs(rec["probe_acc"] - acc)) < 1e-12 * np.max(np.abs(acc))
+    assert np.max(np.abs(rec["probe:acc"] - acc)) < 1e-12 * np.max(np.abs(acc))
 
 
 def test_graph_with_benchmark_sources_equals_closed_loop():
@@ -376,7 +376,7 @@ def test_graph_with_benchmark_sources_equals_closed_loop():
     n = drives.benchmark_sequences(2, duration=0.05, vib=None)["rro"].size
     rec = sim.run(n)
     ref = drives.benchmark_pes_noise(2, duration=0.05)
-    assert np.max(np.abs(rec["probe_pes"] - ref)) < 1e-9 * np.max(np.abs(ref))
+    assert np.max(np.abs(rec["probe:pes"] - ref)) < 1e-9 * np.max(np.abs(ref))
     src = drives.benchmark_sources(2, duration=0.05)
     assert set(src) == {"rro", "rv", "fan", "d_head", "vib"}
     rro = drives.benchmark_sequences(2, duration=0.05)["rro"]

@@ -63,17 +63,36 @@ def test_structure_optimum_exact_cancellation() -> None:
 
 def test_controller_error_and_model_error_closed_form() -> None:
     taps = np.array([1.0, 0.5])
-    ce = ev.controller_error(2.0 * taps, taps, 1, 4, FS)
+    band1 = (FS / 8, FS / 4)
+    ce = ev.controller_error(2.0 * taps, taps, band1, FS)
     assert ce.max_abs_gain_db == pytest.approx(20 * np.log10(2.0), abs=1e-9)
     assert ce.max_abs_phase_deg == pytest.approx(0.0, abs=1e-9)
+    assert ce.median_relative == pytest.approx(1.0, abs=1e-12)
     # a pure one-sample delay: phase difference = -omega, max over the inner half of band 0
-    ce = ev.controller_error([0.0, 1.0], [1.0], 0, 4, FS)
+    ce = ev.controller_error([0.0, 1.0], [1.0], (0.0, FS / 8), FS)
     assert ce.max_abs_phase_deg == pytest.approx(360.0 * 3.0 / 32.0, rel=1e-9)
-    med, f, curve = ev.relative_model_error(
-        ([0.0, 1.1], [1.0, -0.5]), ([0.0, 1.0], [1.0, -0.5]), 2, 4, FS
-    )
+    assert np.all((ce.freqs >= FS / 32) & (ce.freqs <= 3 * FS / 32))
+    band2 = (FS / 4, 3 * FS / 8)
+    med, f, curve = ev.model_error(([0.0, 1.1], [1.0, -0.5]), ([0.0, 1.0], [1.0, -0.5]), band2, FS)
     assert med == pytest.approx(0.1, abs=1e-12)
     assert np.all((f >= FS / 4) & (f <= 3 * FS / 8))
+
+
+def test_responses_equal_scipy_freqz() -> None:
+    f = np.linspace(10.0, 20000.0, 50)
+    b, a = [0.0, 0.5, 0.2], [1.0, -1.2, 0.5]
+    _, h = signal.freqz(b, a, worN=f, fs=FS)
+    np.testing.assert_allclose(ev.ba_response(b, a, f, FS), h, rtol=1e-12)
+    _, h = signal.freqz([0.3, -0.1, 0.05], [1.0], worN=f, fs=FS)
+    np.testing.assert_allclose(ev.fir_response([0.3, -0.1, 0.05], f, FS), h, rtol=1e-12)
+
+
+def test_band_powers_with_explicit_edges_split_the_total() -> None:
+    x = np.random.default_rng(3).standard_normal(2**15)
+    uniform = ev.band_powers(x, FS, 4)
+    explicit = ev.band_powers(x, FS, [(0.0, FS / 8), (FS / 8, FS / 2)])
+    assert explicit[0] == pytest.approx(uniform[0], rel=1e-12)
+    assert explicit[1] == pytest.approx(uniform[1:].sum(), rel=1e-12)
 
 
 def test_ideal_controller_cancels() -> None:
@@ -82,8 +101,15 @@ def test_ideal_controller_cancels() -> None:
     r = ([0.0, 0.5], [1.0])
     f = np.linspace(100.0, 20000.0, 5)
     w = ev.ideal_controller_response(p, s, r, f, FS)
-    pr = ev.frequency_response(p, f, FS) + ev.frequency_response(r, f, FS) * w
+    pr = ev.ba_response(*p, f, FS) + ev.ba_response(*r, f, FS) * w
     np.testing.assert_allclose(np.abs(pr), 0.0, atol=1e-12)
+
+
+def test_evaluation_window_follows_the_schedule() -> None:
+    st = ev.EvaluationSettings()
+    assert ev.evaluation_window(10_000, 4_000, st) == slice(4_000, 10_000)
+    assert ev.evaluation_window(10_000, 9_500, st) == slice(7_500, 10_000)  # too late
+    assert ev.evaluation_window(10_000, -1, st) == slice(7_500, 10_000)  # never finished
 
 
 def test_bad_arguments_raise() -> None:

@@ -5,8 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from freqsep.config import load_config
-from freqsep.experiment import run_experiment
+from freqsep.application.config import load_config
+from freqsep.application.experiment import run_experiment
 
 ROOT = Path(__file__).resolve().parents[2]
 

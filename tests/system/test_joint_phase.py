@@ -4,8 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from freqsep.config import load_config
-from freqsep.experiment import run_experiment
+from freqsep.application.config import load_config
+from freqsep.application.experiment import run_experiment
 
 ROOT = Path(__file__).resolve().parents[2]
 MODEL = ROOT / ".." / "shared" / "data" / "aafc" / "Model.mat"

@@ -3,7 +3,7 @@
 import numpy as np
 from scipy import signal
 
-from freqsep import graphs
+from freqsep import application
 from freqsep.benchmarks import handfused_paper as hp
 from freqsep.benchmarks.paper_loop import paper_spec
 from freqsep.library import lti
@@ -28,7 +28,7 @@ def test_graph_equals_hand_fused_kernel(paper_models):
     P = lti.DiscreteTF(*paper_models["TF_vib2pes"], FS)
     S_D = lti.DiscreteTF(*paper_models["TF_vib2acc"], FS)
     spec = paper_spec(cfg, R, P, S_D)
-    fg = graphs.frequency_separation(spec, acc, d, excitation=w)
+    fg = application.frequency_separation(spec, acc, d, excitation=w)
     sim = fg.graph.compile()
     rec = sim.run(n)
 
@@ -38,10 +38,10 @@ def test_graph_equals_hand_fused_kernel(paper_models):
     assert np.array_equal(sim.state("scheduler")["events"], ref.events)
     assert ref.events[-1, 1] > 0, "the schedule should complete within the run"
     scale = np.max(np.abs(ref.e))
-    assert np.max(np.abs(rec["pes"] - ref.e)) <= 1e-12 * scale
+    assert np.max(np.abs(rec[fg.names.probe("pes")] - ref.e)) <= 1e-12 * scale
     for i in range(4):
         np.testing.assert_allclose(sim.state(f"ctrl{i}")["theta"], ref.theta_q[i], rtol=1e-12)
         np.testing.assert_allclose(sim.state(f"ident{i}")["theta"], ref.theta_s[i], rtol=1e-12)
     # and the loop did something: the PES power after the schedule is lower than without it
     tail = slice(ref.events[-1, 1], n)
-    assert np.mean(rec["pes"][tail] ** 2) < np.mean(d[tail] ** 2)
+    assert np.mean(rec[fg.names.probe("pes")][tail] ** 2) < np.mean(d[tail] ** 2)

@@ -5,8 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from freqsep.config import load_config
-from freqsep.experiment import run_experiment
+from freqsep.application.config import load_config
+from freqsep.application.experiment import run_experiment
 
 ROOT = Path(__file__).resolve().parents[2]
 NOTES_STRUCTURE_BOUND_DB = (5.3, 5.4)  # shared/NOTES.md, Creusere-Mitra bank, 3 seeds
@@ -46,7 +46,7 @@ def test_metrics_have_the_documented_schema(seed0):
         assert key in m
     assert len(m["attenuation_db"]["per_band"]) == 4
     assert set(m["bounds_db"]) >= {"structure", "fullband_causal"}
-    from freqsep.experiment import METRICS_SCHEMA
+    from freqsep.application.experiment import METRICS_SCHEMA
 
     assert set(m) >= set(METRICS_SCHEMA)
     for r in m["regions"]:

@@ -1,4 +1,4 @@
-"""Joint-phase blocks (blocks/xcorr.py) and the scheduler's joint phase, against scipy / numpy
+"""Joint-phase blocks (blocks/joint.py) and the scheduler's joint phase, against scipy / numpy
 least-squares references."""
 
 import numpy as np

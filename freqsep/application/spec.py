@@ -81,11 +81,13 @@ class ScheduleSpec:
 
 
 BlockFactory = Callable[..., Any]
+ROLES = ("identifier", "reference", "controller", "scheduler", "excitation")
+"""Roles whose block ``FreqSepSpec.blocks`` can replace."""
 
 
 @dataclass(frozen=True)
 class FreqSepSpec:
-    """A FREQ_SEPA experiment.
+    """A FREQ_SEPA experiment; validated when made (:func:`check_spec`).
 
     ``actuators`` maps actuator names to their R models (anything
     :func:`freqsep.library.lti.as_model` accepts, at ``fs``); ``P`` and ``S_D`` likewise.
@@ -112,6 +114,9 @@ class FreqSepSpec:
     blocks: Mapping[str, BlockFactory] = field(default_factory=dict)
     name: str = "freqsep"
 
+    def __post_init__(self) -> None:
+        check_spec(self)
+
     def with_(self, **changes: Any) -> FreqSepSpec:
         """A copy with some fields replaced."""
         return replace(self, **changes)
@@ -133,6 +138,9 @@ def check_spec(spec: FreqSepSpec) -> None:
         raise SpecError("actuators: give at least one actuator name -> R model")
     if not spec.regions:
         raise SpecError("regions: give at least one region")
+    unknown = set(spec.blocks) - set(ROLES)
+    if unknown:
+        raise SpecError(f"blocks: unknown role(s) {sorted(unknown)}; roles are {', '.join(ROLES)}")
     names = spec.actuator_names
     for i, r in enumerate(spec.regions):
         key = f"regions[{i}]"
@@ -155,6 +163,8 @@ def check_spec(spec: FreqSepSpec) -> None:
                 raise SpecError(f"{key}.{pos}: must be a positive number, got {v!r}")
         if not (isinstance(r.excitation, (int, float)) and r.excitation >= 0):
             raise SpecError(f"{key}.excitation: must be a level >= 0, got {r.excitation!r}")
+    if any(r.n_q != spec.regions[0].n_q for r in spec.regions):
+        raise SpecError("regions.n_q: every region must have the same n_q (the scheduler's input)")
     s = spec.schedule
     if s.mode not in ("sequential", "simultaneous"):
         raise SpecError(f"schedule.mode: must be 'sequential' or 'simultaneous', got {s.mode!r}")

@@ -15,7 +15,7 @@ VCM-input disturbance held over ``Ts``, through ``df_mux``), ``Pd_pzt`` (lifted 
 ``u_vcm``/``u_ma`` (:class:`~freqsep.blocks.Sum`: controller output + feed-forward), ``head``
 (sum of the plant outputs, of the structural vibration path ``G_s`` and of the benchmark
 head disturbance ``d_head``), ``pes`` (``e = rro - yd``), ``S_D`` (accelerometer). Probes:
-``probe_pes`` [m], ``probe_yd`` [m], ``probe_acc`` [rad/s^2], ``probe_u_vcm``, ``probe_u_ma``.
+``probe:pes`` [m], ``probe:yd`` [m], ``probe:acc`` [rad/s^2], ``probe:u:vcm``, ``probe:u:ma``.
 
 Feed-forward (``feedforward=``):
 
@@ -178,11 +178,11 @@ def benchmark_loop_graph(
     g.connect("d_head", "head.in3")
     # probes
     for name, src in (
-        ("probe_pes", "pes"),
-        ("probe_yd", "head"),
-        ("probe_acc", "S_D"),
-        ("probe_u_vcm", u_vcm),
-        ("probe_u_ma", u_ma),
+        ("probe:pes", "pes"),
+        ("probe:yd", "head"),
+        ("probe:acc", "S_D"),
+        ("probe:u:vcm", u_vcm),
+        ("probe:u:ma", u_ma),
     ):
         g.add(name, blocks.Probe())
         g.connect(src, name)

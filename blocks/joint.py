@@ -29,9 +29,9 @@ from .values import as_array
 @kernel
 def _xcorr_output(k, p, s):
     # g_out is an output-buffer cache: recomputed only after an update changed c and s
-    c, sww, out, dirty = s[0], s[1], s[3], s[6]
+    c, sww, out, dirty = s.c, s.sww, s.g_out, s.dirty
     if dirty[0] != 0:
-        den = p[0][0] * sww[0]
+        den = p.level[0] * sww[0]
         if den > 0.0:
             inv = 1.0 / den
             for j in range(c.shape[0]):
@@ -42,19 +42,19 @@ def _xcorr_output(k, p, s):
 
 @kernel
 def _xcorr_output_scalar(k, p, s):
-    den = p[0][0] * s[1][0]
-    return (s[0][0] / den if den > 0.0 else 0.0,)
+    den = p.level[0] * s.sww[0]
+    return (s.c[0] / den if den > 0.0 else 0.0,)
 
 
 @kernel
 def _xcorr_update(k, p, s, e, w, enable):
-    c, sww, line, head = s[0], s[1], s[4], s[5]
+    c, sww, line, head = s.c, s.sww, s.w_line, s.w_head
     if enable > 0.5:
         c[0] += e * w
         for j in range(1, c.shape[0]):
             c[j] += e * line[head[0] + j - 1]
         sww[0] += w * w
-        s[6][0] = 1
+        s.dirty[0] = 1
     line_push(line, head, w)
 
 
@@ -91,7 +91,7 @@ class CrossCorrelationIdentifier(Block):
                 Port("enable", 1, feedthrough=False),
             ],
             outputs=[Port("g", T)],
-            params={"settings": np.array([self.level])},
+            params={"level": np.array([self.level])},
             state={
                 "c": np.zeros(T),
                 "sww": np.zeros(1),
@@ -112,8 +112,8 @@ class CrossCorrelationIdentifier(Block):
 def _fxref_output(k, p, s, a, g, enable):
     if enable <= 0.5:
         return (0.0,)
-    G = as_array(g, s[2])
-    line, head = s[0], s[1]
+    G = as_array(g, s.tmp)
+    line, head = s.a_line, s.a_head
     acc = G[0] * a
     for j in range(1, G.shape[0]):
         acc += G[j] * line[head[0] + j - 1]
@@ -122,7 +122,7 @@ def _fxref_output(k, p, s, a, g, enable):
 
 @kernel
 def _fxref_update(k, p, s, a, g, enable):
-    line_push(s[0], s[1], a)
+    line_push(s.a_line, s.a_head, a)
 
 
 class FIRReference(Block):
@@ -171,13 +171,13 @@ def _joint_u(th, av, al, ah, nq, out):
 
 @kernel
 def _joint_output(k, p, s, a, theta_init):
-    nq = p[1][1]
-    av = as_array(a, s[10])
-    out = s[8]
-    if s[9][0] > 0:
-        _joint_u(s[0], av, s[2], s[3], nq, out)
+    nq = p.n_q[0]
+    av = as_array(a, s.tmp_a)
+    out = s.out
+    if s.started[0] > 0:
+        _joint_u(s.theta, av, s.a_lines, s.a_heads, nq, out)
     else:
-        _joint_u(as_array(theta_init, s[11]), av, s[2], s[3], nq, out)
+        _joint_u(as_array(theta_init, s.tmp_theta), av, s.a_lines, s.a_heads, nq, out)
     return (out,)
 
 
@@ -194,31 +194,22 @@ def _joint_push(lines, heads, i, x):
 
 @kernel
 def _joint_update(k, p, s, a, x, e, enable, theta_init):
-    theta, P, al, ah, xl, xh, phi, Pphi, status = (
-        s[0],
-        s[1],
-        s[2],
-        s[3],
-        s[4],
-        s[5],
-        s[6],
-        s[7],
-        s[9],
-    )
-    n_reg, nq = p[1][0], p[1][1]
-    av = as_array(a, s[10])
-    xv = as_array(x, s[12])
+    theta, P, phi, Pphi, started = s.theta, s.P, s.phi, s.Pphi, s.started
+    al, ah, xl, xh = s.a_lines, s.a_heads, s.x_lines, s.x_heads
+    n_reg, nq = p.n_reg[0], p.n_q[0]
+    av = as_array(a, s.tmp_a)
+    xv = as_array(x, s.tmp_x)
     if enable > 0.5:
-        if status[0] == 0:
-            ti = as_array(theta_init, s[11])
+        if started[0] == 0:
+            ti = as_array(theta_init, s.tmp_theta)
             for q in range(theta.shape[0]):
                 theta[q] = ti[q]
-            status[0] = 1
+            started[0] = 1
         for i in range(n_reg):
             phi[i * nq] = xv[i]
             for j in range(1, nq):
                 phi[i * nq + j] = xl[i, xh[i] + j - 1]
-        rls_step(theta, P, phi, -e, p[0][0], p[0][1], Pphi)
+        rls_step(theta, P, phi, -e, p.lam[0], p.trace_max[0], Pphi)
     for i in range(n_reg):
         _joint_push(al, ah, i, av[i])
         _joint_push(xl, xh, i, xv[i])
@@ -282,8 +273,10 @@ class JointFxRLSController(Block):
             + [Port("theta", n)]
             + [Port(f"theta{i}", nq) for i in range(N)],
             params={
-                "settings": np.array([lam, tmax]),
-                "dims": np.array([N, nq], dtype=np.int64),
+                "lam": np.array([lam]),
+                "trace_max": np.array([tmax]),
+                "n_reg": np.array([N], dtype=np.int64),
+                "n_q": np.array([nq], dtype=np.int64),
             },
             state={
                 "theta": np.zeros(n),
@@ -295,7 +288,7 @@ class JointFxRLSController(Block):
                 "phi": np.zeros(n),
                 "Pphi": np.zeros(n),
                 "out": np.zeros(N + 2 * n),
-                "status": np.zeros(1, dtype=np.int64),
+                "started": np.zeros(1, dtype=np.int64),
                 "tmp_a": np.zeros(1),
                 "tmp_theta": np.zeros(1),
                 "tmp_x": np.zeros(1),
@@ -310,8 +303,8 @@ class JointFxRLSController(Block):
 @kernel
 def _follow_update(k, p, s, a, x, e, enable, theta_joint):
     if not enable > 0.5:
-        theta = s[0]
-        tj = as_array(theta_joint, s[10])
+        theta = s.theta
+        tj = as_array(theta_joint, s.tmp)
         for j in range(theta.shape[0]):
             theta[j] = tj[j]
     _ctrl_update(k, p, s, a, x, e, enable)
@@ -335,4 +328,4 @@ class FxRLSFollower(FxRLSController):
     def __init__(self, n_q: int = 4, **kw) -> None:
         super().__init__(n_q, **kw)
         self.inputs = self.inputs + (Port("theta_joint", self.n_q, feedthrough=False),)
-        self.state["tmp"] = np.zeros(1)
+        self.state["tmp"] = np.zeros(1)  # theta_joint as an array when n_q == 1 (s.tmp)

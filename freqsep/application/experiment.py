@@ -12,11 +12,10 @@ from typing import Any
 
 import numpy as np
 
+from ..library import evaluation, lti
+from ..library.scenario import make_signals
+from .builder import FreqSepGraph, frequency_separation
 from .config import RunConfig
-from .graphs import frequency_separation
-from .graphs.builder import FreqSepGraph
-from .library import evaluation, lti
-from .library.scenario import make_signals
 
 METRICS_SCHEMA = {
     "name": "run name (config 'name')",
@@ -74,7 +73,7 @@ class ExperimentResult:
 
     @property
     def pes(self) -> np.ndarray:
-        return self.records["pes"]
+        return self.records[self.built.names.probe("pes")]
 
 
 def run_experiment(
@@ -92,15 +91,16 @@ def run_experiment(
     records = sim.run(n, progress=progress)
     rate = n / max(sim.last_run_seconds, 1e-12)
     n_reg = len(spec.regions)
-    events = sim.state("scheduler")["events"]
+    names = built.names
+    events = sim.state(names.scheduler)["events"]
     res = ExperimentResult(
         config=config,
         built=built,
         signals=sig,
         records=records,
         events=events,
-        theta_s=[sim.state(f"ident{i}")["theta"] for i in range(n_reg)],
-        theta_q=[sim.state(f"ctrl{i}")["theta"] for i in range(n_reg)],
+        theta_s=[sim.state(names.identifier(i))["theta"] for i in range(n_reg)],
+        theta_q=[sim.state(names.controller(i))["theta"] for i in range(n_reg)],
     )
     done = int(events[:, 1].max()) if np.all(events[:, 1] >= 0) else -1
     res.metrics = {
@@ -119,104 +119,55 @@ def run_experiment(
 
 def _evaluate(res: ExperimentResult, done: int) -> None:
     spec = res.config.spec
-    n = spec.samples
-    start = done if 0 <= done < n - 1000 else int(0.75 * n)
-    win = slice(start, n)
-    res.window = win
-    d, e, a = res.signals.d, res.pes, res.signals.a
-    total = evaluation.power_reduction_db(d[win], e[win])
-    edges = res.built.edges_hz
-    per_band = [_band_reduction(d[win], e[win], spec.fs, lo, hi) for lo, hi in edges]
-
+    built = res.built
     acts = spec.actuator_names
-    models = [lti.as_model(spec.actuators[a_], fs=spec.fs) for a_ in acts]
-    ract = res.built.region_actuator
-    m = max(n - start, min(n, 400_000))
-    seg = slice(n - m, n)
-    n_q = spec.regions[0].n_q
-    skip = 2 * res.built.filters.shape[1]
-    from scipy import signal as sps
-
-    struct_cols = [
-        evaluation.lagged_regressors(models[ract[i]].simulate(sps.lfilter(h, [1.0], a[seg])), n_q)
-        for i, h in enumerate(res.built.filters)
-    ]
-    struct_db, struct_w = _ls_bound(struct_cols, d[seg], skip)
-    full_cols = [
-        evaluation.lagged_regressors(m_.simulate(a[seg]), res.config.fullband_taps) for m_ in models
-    ]
-    full_db, _ = _ls_bound(full_cols, d[seg], skip)
-    res.optimum_taps = struct_w
+    ev = evaluation.evaluate_run(
+        a=res.signals.a,
+        d=res.signals.d,
+        e=res.pes,
+        fs=spec.fs,
+        bank=built.filters,
+        bands=built.edges_hz,
+        region_actuator=built.region_actuator,
+        actuators=[lti.as_model(spec.actuators[a_], fs=spec.fs) for a_ in acts],
+        n_taps=spec.regions[0].n_q,
+        done_at=done,
+        region_models=[
+            built.identifier(i).model_ba(res.theta_s[i]) for i in range(len(spec.regions))
+        ],
+        controller_taps=res.theta_q,
+        settings=res.config.evaluation,
+    )
+    res.window = ev.window
+    res.optimum_taps = ev.structure.weights
     regions = []
-    for i, r in enumerate(spec.regions):
-        lo, hi = edges[i]
-        model = res.built.graph.blocks[f"ident{i}"]
-        R = models[ract[i]]
-        f = np.linspace(max(lo, 1.0), min(hi, spec.fs / 2 * 0.999), 256)
-        rh = _model_response(model, res.theta_s[i], f, spec.fs)
-        rt = R.freqresp(f)
-        model_err = np.abs(rh - rt) / np.abs(rt)
-        mid, half = (lo + hi) / 2, (hi - lo) / 4
-        fi = np.linspace(mid - half, mid + half, 128)
-        w = _fir_response(res.theta_q[i], fi, spec.fs)
-        wopt = _fir_response(res.optimum_taps[i], fi, spec.fs)
-        ratio = w / wopt
+    for i, (r, rev) in enumerate(zip(spec.regions, ev.regions, strict=True)):
         regions.append(
             {
-                "band_hz": [float(lo), float(hi)],
+                "band_hz": [float(x) for x in rev.band_hz],
                 "actuator": r.actuator,
-                "model_error_median": float(np.median(model_err)),
-                "controller_error_median": float(np.median(np.abs(w - wopt) / np.abs(wopt))),
-                "controller_gain_error_db_max": float(np.max(np.abs(20 * np.log10(np.abs(ratio))))),
-                "controller_phase_error_deg_max": float(
-                    np.max(np.abs(np.degrees(np.angle(ratio))))
-                ),
+                "model_error_median": rev.model_error_median,
+                "controller_error_median": rev.controller.median_relative,
+                "controller_gain_error_db_max": rev.controller.max_abs_gain_db,
+                "controller_phase_error_deg_max": rev.controller.max_abs_phase_deg,
                 "theta_q": [float(x) for x in res.theta_q[i]],
-                "theta_q_optimum": [float(x) for x in res.optimum_taps[i]],
-                "attenuation_db": float(per_band[i]),
+                "theta_q_optimum": [float(x) for x in ev.structure.weights[i]],
+                "attenuation_db": rev.attenuation_db,
             }
         )
+    struct_db = ev.structure.reduction_db
     res.metrics.update(
         {
-            "schedule": {**res.metrics["schedule"], "evaluated_from": start},
-            "attenuation_db": {"total": float(total), "per_band": [float(x) for x in per_band]},
+            "schedule": {**res.metrics["schedule"], "evaluated_from": ev.window.start},
+            "attenuation_db": {"total": float(ev.total_db), "per_band": ev.per_band_db},
             "bounds_db": {
                 "structure": float(struct_db),
-                "fullband_causal": float(full_db),
-                "fullband_taps": res.config.fullband_taps,
+                "fullband_causal": float(ev.fullband.reduction_db),
+                "fullband_taps": res.config.evaluation.fullband_taps,
             },
-            "fraction_of_structure_bound": float(total / struct_db) if struct_db > 0 else None,
+            "fraction_of_structure_bound": float(ev.total_db / struct_db)
+            if struct_db > 0
+            else None,
             "regions": regions,
         }
     )
-
-
-def _ls_bound(cols: list[np.ndarray], d: np.ndarray, skip: int):
-    """min_w ||d + X w||^2 over samples >= skip: (reduction in dB, weights per column block)."""
-    X = np.hstack(cols)[skip:]
-    w = np.linalg.lstsq(X, -d[skip:], rcond=None)[0]
-    e = d[skip:] + X @ w
-    sizes = np.cumsum([c.shape[1] for c in cols])[:-1]
-    return evaluation.power_reduction_db(d[skip:], e), np.split(w, sizes)
-
-
-def _band_reduction(before: np.ndarray, after: np.ndarray, fs: float, lo: float, hi: float):
-    from scipy import signal
-
-    nper = min(4096, before.size)
-    f, pb = signal.welch(before, fs=fs, nperseg=nper)
-    _, pa = signal.welch(after, fs=fs, nperseg=nper)
-    band = (f >= lo) & (f < hi) if hi < fs / 2 else (f >= lo)
-    return 10 * np.log10(np.sum(pb[band]) / np.sum(pa[band]))
-
-
-def _fir_response(taps: np.ndarray, f: np.ndarray, fs: float) -> np.ndarray:
-    z = np.exp(-2j * np.pi * np.asarray(f) / fs)
-    return np.polynomial.polynomial.polyval(z, np.asarray(taps, float))
-
-
-def _model_response(ident, theta: np.ndarray, f: np.ndarray, fs: float) -> np.ndarray:
-    b, a = ident.model_ba(theta)
-    z = np.exp(-2j * np.pi * np.asarray(f) / fs)
-    P = np.polynomial.polynomial
-    return P.polyval(z, b) / P.polyval(z, a)

@@ -1,6 +1,6 @@
 """Figures of a FREQ_SEPA run (matplotlib, Agg; no pyplot state is used).
 
-Each function takes an :class:`~freqsep.experiment.ExperimentResult` (or the parts it needs) and
+Each function takes an :class:`~freqsep.application.ExperimentResult` (or the parts it needs) and
 returns a :class:`matplotlib.figure.Figure`; :func:`save_all` writes them as PNG files.
 """
 
@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from scipy import signal
 
-from .filterbank import plot_bank
+from ..library.filterbank import plot_bank
 
 COLORS = {"true": "tab:blue", "est": "tab:red", "opt": "tab:blue", "ideal": "0.5"}
 
@@ -49,7 +49,7 @@ def models_figure(res) -> Figure:
         lo, hi = res.built.edges_hz[i]
         R = spec.actuators[r.actuator]
         rt = R.freqresp(f)
-        b, a = res.built.graph.blocks[f"ident{i}"].model_ba(res.theta_s[i])
+        b, a = res.built.identifier(i).model_ba(res.theta_s[i])
         _, rh = signal.freqz(b, a, worN=f, fs=spec.fs)
         for row, fn, unit in (
             (0, lambda h: 20 * np.log10(np.abs(h)), "dB"),
@@ -164,7 +164,7 @@ def coefficients_figure(res) -> Figure:
     fig = Figure(figsize=(3.6 * n, 3.4), layout="constrained")
     axes = fig.subplots(1, n, squeeze=False)[0]
     for i in range(n):
-        th = res.records[f"theta_q{i}"]
+        th = res.records[res.built.names.probe(f"theta_q{i}")]
         t = np.arange(th.shape[0]) * spec.record_every / spec.fs
         axes[i].plot(t, th, lw=0.9)
         axes[i].set_title(f"theta_Q{i}")

@@ -35,7 +35,7 @@ Schema (every key optional unless marked; see ``examples/*.toml``)::
     trace_max = 1e6
     excitation = [22.1, 65.3, 30.9, 2.6]
 
-    [schedule]                # see freqsep.graphs.ScheduleSpec
+    [schedule]                # see freqsep.application.ScheduleSpec
     mode = "sequential"
     warmup = 100000
     min_dwell = 150000
@@ -51,8 +51,9 @@ Schema (every key optional unless marked; see ``examples/*.toml``)::
     peaks_hz = [2000, 7000, 13000, 18000]
     q = 20.0
 
-    [evaluation]
+    [evaluation]              # see freqsep.library.evaluation.EvaluationSettings
     fullband_taps = 16        # length of the full-band FIR bound (per actuator)
+    bound_min_samples = 400000  # least-squares bounds use at least this many samples
 """
 
 from __future__ import annotations
@@ -63,7 +64,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from .graphs.spec import FreqSepSpec, RegionSpec, ScheduleSpec, SpecError, check_spec
+from ..library.evaluation import EvaluationSettings
+from .spec import FreqSepSpec, RegionSpec, ScheduleSpec, SpecError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -107,7 +109,7 @@ class RunConfig:
     """A parsed configuration: the experiment spec plus evaluation settings."""
 
     spec: FreqSepSpec
-    fullband_taps: int = 16
+    evaluation: EvaluationSettings = dataclasses.field(default_factory=EvaluationSettings)
     source: str = "<built-in>"
     drive: Any = None
 
@@ -188,31 +190,47 @@ def from_table(
     if default_kind == "benchmark" and vib_table.get("kind", "benchmark") == "benchmark":
         vib_table.setdefault("case", models.get("case", 2))
     vibration = _vibration(vib_table, where, default_kind)
-    ev = table.get("evaluation", {})
-    _unknown(ev, {"fullband_taps"}, where, "evaluation.")
-    spec = FreqSepSpec(
-        fs=fs,
-        actuators={a: drive.R(a) for a in drive.actuators},
-        P=drive.P,
-        S_D=drive.S_D,
-        regions=regions,
-        schedule=schedule,
-        bank_taps=bank.get("taps", 65),
-        bank_bands=bank.get("bands"),
-        vibration=vibration,
-        samples=table.get("samples", 2_000_000),
-        seed=table.get("seed", 0),
-        record_every=table.get("record_every", 100),
-        name=str(table.get("name", Path(source).stem)),
-    )
+    evaluation = _evaluation(table.get("evaluation", {}), where)
+    optional = {
+        "bank_taps": bank.get("taps"),
+        "bank_bands": bank.get("bands"),
+        "samples": table.get("samples"),
+        "seed": table.get("seed"),
+        "record_every": table.get("record_every"),
+    }
     try:
-        check_spec(spec)
+        spec = FreqSepSpec(
+            fs=fs,
+            actuators={a: drive.R(a) for a in drive.actuators},
+            P=drive.P,
+            S_D=drive.S_D,
+            regions=regions,
+            schedule=schedule,
+            vibration=vibration,
+            name=str(table.get("name", Path(source).stem)),
+            **{k: v for k, v in optional.items() if v is not None},
+        )
     except SpecError as exc:
         raise ConfigError(f"{where}: {exc}") from None
-    taps = ev.get("fullband_taps", 16)
-    if not isinstance(taps, int) or taps < 1:
-        raise ConfigError(f"{where}: evaluation.fullband_taps must be a whole number >= 1")
-    return RunConfig(spec, taps, source, drive)
+    return RunConfig(spec, evaluation, source, drive)
+
+
+EVALUATION_KEYS = {f.name: f for f in dataclasses.fields(EvaluationSettings)}
+
+
+def _evaluation(t: dict, where: str) -> EvaluationSettings:
+    _unknown(t, set(EVALUATION_KEYS), where, "evaluation.")
+    for key, value in t.items():
+        kind = EVALUATION_KEYS[key].type
+        ok = (
+            isinstance(value, int) and not isinstance(value, bool) and value >= 1
+            if kind == "int"
+            else isinstance(value, (int, float)) and not isinstance(value, bool) and 0 < value < 1
+        )
+        if not ok:
+            want = "a whole number >= 1" if kind == "int" else "a number in (0, 1)"
+            raise ConfigError(f"{where}: evaluation.{key} must be {want}, got {value!r}")
+    return EvaluationSettings(**t)
 
 
 def _unknown(table: Any, allowed: set[str], where: str, prefix: str) -> None:
@@ -226,7 +244,7 @@ def _unknown(table: Any, allowed: set[str], where: str, prefix: str) -> None:
 
 
 def _drive(models: dict, base: Path, where: str):
-    from .library import drives, lti
+    from ..library import drives, lti
 
     _unknown(
         models,
@@ -328,7 +346,7 @@ def _regions(t: dict, drive, where: str) -> list[RegionSpec]:
 
 
 def _vibration(t: dict, where: str, default_kind: str):
-    from .library.scenario import BenchmarkScenario, VibrationScenario
+    from ..library.scenario import BenchmarkScenario, VibrationScenario
 
     t = dict(t)
     kind = t.pop("kind", default_kind)

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from freqsep.config import ConfigError, load_config
+from freqsep.application.config import ConfigError, load_config
 
 ROOT = Path(__file__).resolve().parents[2]
 MAT = ROOT.parent / "shared" / "data" / "aafc" / "Model.mat"

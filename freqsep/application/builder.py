@@ -38,10 +38,35 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import blocks
+from ..graphs import Graph
 from ..library import lti
 from ..library.filterbank import cosine_modulated_bank
-from .graph import Graph
-from .spec import FreqSepSpec, SpecError, check_spec, region_bands
+from .spec import FreqSepSpec, SpecError, region_bands
+
+
+class Names:
+    """The names of the FREQ_SEPA graph's blocks and probes, in one place."""
+
+    scheduler = "scheduler"
+    joint = "joint"
+
+    @staticmethod
+    def identifier(i: int) -> str:
+        return f"ident{i}"
+
+    @staticmethod
+    def reference(i: int) -> str:
+        return f"xref{i}"
+
+    @staticmethod
+    def controller(i: int) -> str:
+        return f"ctrl{i}"
+
+    @staticmethod
+    def probe(signal: str) -> str:
+        """Probe of a signal: ``pes``, ``region``, ``u:<actuator>``, ``theta_q<i>``,
+        ``theta_s<i>``."""
+        return f"probe:{signal}"
 
 
 @dataclass
@@ -54,6 +79,11 @@ class FreqSepGraph:
     edges_hz: list[tuple[float, float]]
     region_actuator: list[int]
     error_delay: int
+    names: type[Names] = Names
+
+    def identifier(self, i: int):
+        """Region i's identifier block (its ``model_ba(theta)`` gives R_hat_i)."""
+        return self.graph.blocks[Names.identifier(i)]
 
 
 def region_filters(spec: FreqSepSpec) -> tuple[np.ndarray, list[tuple[float, float]]]:
@@ -61,32 +91,6 @@ def region_filters(spec: FreqSepSpec) -> tuple[np.ndarray, list[tuple[float, flo
     n_bands, cover, edges = region_bands(spec)
     bank = cosine_modulated_bank(n_bands, spec.bank_taps)
     return np.array([bank[c].sum(axis=0) for c in cover]), edges
-
-
-def plant_block(model, fs: float):
-    """A freqsep block of the model.
-
-    A transfer function runs in direct form (the ``lfilter`` recursion). A large SISO state-space
-    model runs in modal (parallel second-order) form, O(n) per sample, when that form
-    reproduces the dense model's first 4096 impulse-response samples to 1e-8 relative;
-    otherwise in its dense form.
-    """
-    m = lti.as_model(model, fs=fs)
-    if isinstance(m, lti.DiscreteTF):
-        return blocks.IIR.from_tf(m.num, m.den, fs=fs, form="direct")
-    if isinstance(m, lti.DiscreteStateSpace) and m.is_siso and m.n_states > 8:
-        try:
-            rows, direct = m.modal_sections()
-        except (np.linalg.LinAlgError, StopIteration):
-            return m.to_block()
-        modal = lti.parallel(
-            *[lti.DiscreteTF(r[:3], r[3:], fs) for r in rows],
-            lti.DiscreteTF([direct], [1.0], fs),
-        )
-        h, h0 = modal.impulse(4096), m.impulse(4096)
-        if np.max(np.abs(h - h0)) <= 1e-8 * np.max(np.abs(h0)):
-            return blocks.IIR.from_modes(rows, fs=fs, direct=direct)
-    return m.to_block()
 
 
 def frequency_separation(
@@ -102,7 +106,6 @@ def frequency_separation(
     (P vib + n). ``excitation``: a unit white sequence for the excitation (default: drawn from
     ``spec.seed``).
     """
-    check_spec(spec)
     a = np.asarray(a, dtype=float)
     d = np.asarray(d, dtype=float)
     if a.ndim != 1 or a.shape != d.shape:
@@ -114,12 +117,6 @@ def frequency_separation(
     sched = spec.schedule
     delay = (L - 1) // 2 if sched.error == "subband" else 0
     factories = dict(spec.blocks)
-    unknown = set(factories) - {"identifier", "reference", "controller", "scheduler", "excitation"}
-    if unknown:
-        raise SpecError(
-            f"blocks: unknown role(s) {sorted(unknown)}; roles are identifier, reference, "
-            "controller, scheduler, excitation"
-        )
 
     g = Graph(fs=spec.fs, name=spec.name)
     g.add("a", blocks.ArraySource(a))
@@ -132,8 +129,6 @@ def frequency_separation(
     g.add("bank_e", blocks.FIRBank(H, select=range(n_reg) if one_at_a_time else None))
 
     n_q = spec.regions[0].n_q
-    if any(r.n_q != n_q for r in spec.regions):
-        raise SpecError("regions.n_q: every region must have the same n_q (the scheduler's input)")
     if "scheduler" in factories:
         scheduler = factories["scheduler"](spec)
     else:
@@ -182,7 +177,7 @@ def frequency_separation(
         g.connect("scheduler.region", f"exc:{act}.band")
         g.add(f"u:{act}", blocks.Sum("+" * (1 + len(mine))))
         g.connect(f"exc:{act}.out", f"u:{act}.in0")
-        g.add(f"R:{act}", plant_block(spec.actuators[act], spec.fs))
+        g.add(f"R:{act}", lti.plant_block(spec.actuators[act], spec.fs))
         g.connect(f"u:{act}", f"R:{act}")
         e_inputs.append(f"R:{act}")
         if mine:
@@ -193,7 +188,7 @@ def frequency_separation(
                 g.connect("scheduler.region", f"bank_u:{act}.select")
         for j, i in enumerate(mine):
             _add_region(g, spec, i, act, j, delay, factories)
-            g.connect(f"joint.u{i}" if joint else f"ctrl{i}.u", f"u:{act}.in{j + 1}")
+            g.connect(f"joint.u{i}" if joint else f"{Names.controller(i)}.u", f"u:{act}.in{j + 1}")
     g.add("e", blocks.Sum("+" * len(e_inputs)))
     for j, src in enumerate(e_inputs):
         g.connect(src, f"e.in{j}")
@@ -204,19 +199,20 @@ def frequency_separation(
         _wire_joint(g, spec, n_q)
 
     dec = spec.record_every
-    g.add("pes", blocks.Probe())
-    g.connect("e", "pes")
-    g.add("region", blocks.Probe(decimation=dec))
-    g.connect("scheduler.region", "region")
+    probe = Names.probe
+    g.add(probe("pes"), blocks.Probe())
+    g.connect("e", probe("pes"))
+    g.add(probe("region"), blocks.Probe(decimation=dec))
+    g.connect("scheduler.region", probe("region"))
     for act in acts:
-        g.add(f"probe_u:{act}", blocks.Probe())
-        g.connect(f"u:{act}", f"probe_u:{act}")
+        g.add(probe(f"u:{act}"), blocks.Probe())
+        g.connect(f"u:{act}", probe(f"u:{act}"))
     for i in range(n_reg):
-        g.add(f"theta_q{i}", blocks.Probe(decimation=dec))
-        g.connect(f"ctrl{i}.theta", f"theta_q{i}")
-        g.add(f"theta_s{i}", blocks.Probe(decimation=dec))
-        g.connect(f"ident{i}.theta", f"theta_s{i}")
-        g.connect(f"ctrl{i}.theta", f"scheduler.theta{i}")
+        g.add(probe(f"theta_q{i}"), blocks.Probe(decimation=dec))
+        g.connect(f"{Names.controller(i)}.theta", probe(f"theta_q{i}"))
+        g.add(probe(f"theta_s{i}"), blocks.Probe(decimation=dec))
+        g.connect(f"{Names.identifier(i)}.theta", probe(f"theta_s{i}"))
+        g.connect(f"{Names.controller(i)}.theta", f"scheduler.theta{i}")
     return FreqSepGraph(g, spec, H, edges, ract, delay)
 
 
@@ -237,20 +233,21 @@ def _add_region(g: Graph, spec: FreqSepSpec, i: int, act: str, j: int, delay: in
     else:
         kind = blocks.FxRLSFollower if spec.schedule.joint_dwell > 0 else blocks.FxRLSController
         ctrl = kind(r.n_q, lam=r.lambda_q, p0=r.p0_q, trace_max=r.trace_max, delay=delay)
-    g.add(f"ident{i}", ident)
-    g.add(f"xref{i}", xref)
-    g.add(f"ctrl{i}", ctrl)
-    g.connect(f"bank_e.out{i}", f"ident{i}.e")
-    g.connect(f"bank_u:{act}.out{j}", f"ident{i}.u")
-    g.connect(f"bank_a.out{i}", f"ident{i}.a")
-    g.connect(f"scheduler.identify{i}", f"ident{i}.enable")
-    g.connect(f"bank_a.out{i}", f"xref{i}.a")
-    g.connect(f"ident{i}.theta", f"xref{i}.theta")
-    g.connect(f"bank_a.out{i}", f"ctrl{i}.a")
-    g.connect(f"xref{i}", f"ctrl{i}.x")
+    idn, xrn, ctn = Names.identifier(i), Names.reference(i), Names.controller(i)
+    g.add(f"{idn}", ident)
+    g.add(f"{xrn}", xref)
+    g.add(f"{ctn}", ctrl)
+    g.connect(f"bank_e.out{i}", f"{idn}.e")
+    g.connect(f"bank_u:{act}.out{j}", f"{idn}.u")
+    g.connect(f"bank_a.out{i}", f"{idn}.a")
+    g.connect(f"scheduler.identify{i}", f"{idn}.enable")
+    g.connect(f"bank_a.out{i}", f"{xrn}.a")
+    g.connect(f"{idn}.theta", f"{xrn}.theta")
+    g.connect(f"bank_a.out{i}", f"{ctn}.a")
+    g.connect(f"{xrn}", f"{ctn}.x")
     err = f"bank_e.out{i}" if spec.schedule.error == "subband" else "e"
-    g.connect(err, f"ctrl{i}.e")
-    g.connect(f"scheduler.adapt{i}", f"ctrl{i}.enable")
+    g.connect(err, f"{ctn}.e")
+    g.connect(f"scheduler.adapt{i}", f"{ctn}.enable")
 
 
 def _wire_joint(g: Graph, spec: FreqSepSpec, n_q: int) -> None:
@@ -287,6 +284,9 @@ def _wire_joint(g: Graph, spec: FreqSepSpec, n_q: int) -> None:
         g.connect("scheduler.joint", f"fxref{i}.enable")
         g.connect(f"bank_a.out{i}", f"joint_a.in{i}" if multi else "joint.a")
         g.connect(f"fxref{i}", f"joint_x.in{i}" if multi else "joint.x")
-        g.connect(f"ctrl{i}.theta", f"joint_theta_init.in{i}" if multi else "joint.theta_init")
-        if g.blocks[f"ctrl{i}"].input("theta_joint") is not None:
-            g.connect(f"joint.theta{i}", f"ctrl{i}.theta_joint")
+        g.connect(
+            f"{Names.controller(i)}.theta",
+            f"joint_theta_init.in{i}" if multi else "joint.theta_init",
+        )
+        if g.blocks[f"{Names.controller(i)}"].input("theta_joint") is not None:
+            g.connect(f"joint.theta{i}", f"{Names.controller(i)}.theta_joint")
