@@ -65,7 +65,10 @@ def kernel(fn: Callable | None = None, *, inline: bool = True) -> Callable:
 
     Small kernels are inlined into the graph loop at Numba IR level (``inline=True``), so that
     their values stay in registers; heavy kernels (``@kernel(inline=False)``) are compiled and
-    cached once on their own, which keeps a large graph's compile time short. Numba's inliner
+    cached once on their own, which keeps a large graph's compile time short. ``k.called`` is
+    the kernel as a separately compiled callee: the graph compiler calls large update kernels
+    that way (they return nothing, so no array crosses the call), see
+    :data:`freqsep.graphs.compiler.CALL_ABOVE`. Numba's inliner
     does not take ``*args``; such kernels are never inlined.
     """
 
@@ -73,7 +76,10 @@ def kernel(fn: Callable | None = None, *, inline: bool = True) -> Callable:
         params = inspect.signature(f).parameters.values()
         star = any(p.kind is p.VAR_POSITIONAL for p in params)
         mode = "always" if inline and not star else "never"
-        return njit(cache=True, _nrt=False, inline=mode)(f)
+        d = njit(cache=True, _nrt=False, inline=mode)(f)
+        # the same function as a separately compiled (and disk-cached) callee
+        d.called = d if mode == "never" else njit(cache=True, _nrt=False, inline="never")(f)
+        return d
 
     return wrap if fn is None else wrap(fn)
 

@@ -9,12 +9,12 @@ from .lines import line_push, line_state
 
 
 @kernel
-def _white_output(k, p, s, level, band):
+def _white_output(k, p, s, level):
     return (level * p.w[k - p.start[0]],)
 
 
 @kernel
-def _white_output_w(k, p, s, level, band):
+def _white_output_w(k, p, s, level):
     w = p.w[k - p.start[0]]
     return (level * w, w)
 
@@ -60,7 +60,8 @@ class Excitation(Block):
 
     ``w`` is a unit white sequence: ``sequence`` if given (played from sample 0; a run past its
     end is an error), else ``np.random.default_rng(seed).standard_normal`` drawn run by run.
-    Ports: inputs ``level`` and ``band`` (feedthrough; from the RegionScheduler), output ``out``
+    Ports: inputs ``level`` and ``band`` (from the RegionScheduler; feedthrough, ``band`` only
+    when band-limited: white excitation does not read it), output ``out``
     (u_E) and, with ``unit_output=True``, a second output ``w``: the unit sequence w(k) itself
     (for a cross-correlation identifier, :class:`~freqsep.blocks.CrossCorrelationIdentifier`).
     """
@@ -80,7 +81,7 @@ class Excitation(Block):
             self.update_kernel = _band_update
         line, head = line_state(H.shape[1] - 1)
         super().__init__(
-            inputs=[Port("level", 1), Port("band", 1)],
+            inputs=[Port("level", 1), Port("band", 1, feedthrough=taps is not None)],
             outputs=[Port("out", 1)] + ([Port("w", 1)] if unit_output else []),
             params={
                 "w": self.sequence if self.sequence is not None else np.zeros(1),

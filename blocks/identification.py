@@ -11,7 +11,9 @@ from .rls import rls_step
 
 @kernel
 def _regressor(s, a_now):
-    # phi_S(k) = [e_i(k-1..k-nA), u_i(k-1..k-nB), a_i(k..k-nM+1)]
+    # s.phi <- phi_S(k) = [e_i(k-1..k-nA), u_i(k-1..k-nB), a_i(k..k-nM+1)]. Returns nothing:
+    # compiled on its own (debug mode calls it from plain Python) Numba cannot return an array
+    # that came inside the record s
     el, eh, ul, uh, al, ah = s.e_line, s.e_head, s.u_line, s.u_head, s.a_line, s.a_head
     phi = s.phi
     nA, nB, nM = s.n_a[0], s.n_b[0], s.n_m[0]
@@ -22,13 +24,13 @@ def _regressor(s, a_now):
     phi[nA + nB] = a_now
     for j in range(nM - 1):
         phi[nA + nB + 1 + j] = al[ah[0] + j]
-    return phi
 
 
 @kernel
 def _ident_output(k, p, s, e, a):
     theta = s.theta
-    phi = _regressor(s, a)
+    _regressor(s, a)
+    phi = s.phi
     out = s.theta_out
     acc = 0.0
     for i in range(theta.shape[0]):
@@ -41,7 +43,8 @@ def _ident_output(k, p, s, e, a):
 def _ident_update(k, p, s, e, u, a, enable):
     theta = s.theta
     if enable > 0.5:
-        phi = _regressor(s, a)
+        _regressor(s, a)
+        phi = s.phi
         acc = 0.0
         for i in range(theta.shape[0]):
             acc += theta[i] * phi[i]
@@ -147,7 +150,8 @@ class SubbandIdentifier(Block):
 def _nlms_update(k, p, s, e, u, a, enable):
     theta = s.theta
     if enable > 0.5:
-        phi = _regressor(s, a)
+        _regressor(s, a)
+        phi = s.phi
         acc = 0.0
         nrm = p.delta[0]
         for i in range(theta.shape[0]):

@@ -121,12 +121,14 @@ class RegionScheduler(Block):
     with ``identify_during_control``, the excitation stays on only with
     ``excite_during_control``). Every ``check_every`` samples of phase 1 the relative change
     ``||theta_Q(k) - theta_Q(k - check_every)|| / ||theta_Q(k)||`` of the controller (as seen on
-    its ``theta`` output) is compared with ``tol``; the region has converged when it is below
-    ``tol`` and at least ``min_dwell`` samples of phase 1 have passed, and is stopped anyway
-    after ``max_dwell``. Then R_hat_r and W_r freeze (the controller keeps running) and region
-    r + 1 begins; after the last region nothing adapts and the excitation is off. Decisions at
-    sample k take effect at k + 1. With ``joint_dwell > 0`` a *joint* phase follows the last
-    freeze: ``region`` stays N and the ``joint`` output is 1.0 for ``joint_dwell`` samples (a
+    its ``theta`` output) is compared with ``tol``; the region has converged when it is at most
+    ``tol`` (and theta is not zero) and at least ``min_dwell`` samples of phase 1 have passed
+    (the first check at or after ``min_dwell``: ``min_dwell`` need not be a multiple of
+    ``check_every``), and is stopped anyway after ``max_dwell``. Then R_hat_r and W_r freeze
+    (the controller keeps running) and region r + 1 begins; after the last region nothing
+    adapts and the excitation is off. Decisions at sample k take effect at k + 1. With
+    ``joint_dwell > 0`` a *joint* phase follows the last freeze: ``region`` stays N and the
+    ``joint`` output is 1.0 for ``joint_dwell`` samples (a
     :class:`~freqsep.blocks.JointFxRLSController` adapts every W_i at once), then 0.0.
     ``mode="simultaneous"`` runs every region's phases at once (each actuator excited at the
     largest level of its regions) and stops when all converged.

@@ -6,6 +6,7 @@ import argparse
 import json
 import os
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -50,18 +51,27 @@ def cmd_run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config, overrides) if args.config else default_config(overrides)
     spec = cfg.spec
     out = Path(args.out or Path("runs") / spec.name)
-    if not args.quiet:
-        print(
-            f"freqsep run: {spec.name} ({cfg.source}), {len(spec.regions)} regions, "
-            f"{spec.samples:,} samples at {spec.fs:g} Hz",
-            file=sys.stderr,
-        )
-    res = run_experiment(cfg, progress=not args.quiet)
+    _check_writable(out)
+    say = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr))
+    say(
+        f"freqsep run: {spec.name} ({cfg.source}), {len(spec.regions)} regions, "
+        f"{spec.samples:,} samples at {spec.fs:g} Hz"
+    )
+    phases = {
+        "compile": "compiling the graph (or loading it from the cache) ...",
+        "evaluation": "evaluating against the true models ...",
+    }
+    res = run_experiment(
+        cfg, progress=not args.quiet, on_phase=lambda name: name in phases and say(phases[name])
+    )
     m = res.metrics
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
-    (out / "metrics_schema.json").write_text(json.dumps(METRICS_SCHEMA, indent=2) + "\n")
+    t0 = time.perf_counter()
+    if not args.no_figures:
+        say("writing figures ...")
     figures = [] if args.no_figures else _save_figures(res, out)
+    m["figure_seconds"] = time.perf_counter() - t0
+    _write_atomic(out / "metrics.json", json.dumps(m, indent=2) + "\n")
+    _write_atomic(out / "metrics_schema.json", json.dumps(METRICS_SCHEMA, indent=2) + "\n")
     rows = [
         (
             "samples",
@@ -75,6 +85,13 @@ def cmd_run(args: argparse.Namespace) -> int:
             "full-band FIR bound",
             f"{m['bounds_db']['fullband_causal']:+.2f} dB "
             f"({m['bounds_db']['fullband_taps']} taps/actuator)",
+        ),
+        (
+            "time [s]",
+            "  ".join(
+                f"{k} {m[f'{k}_seconds']:.2f}"
+                for k in ("compile", "signal", "simulation", "evaluation", "figure")
+            ),
         ),
     ]
     print(f"\n{spec.name}: FREQ_SEPA results\n" + _table(rows))
@@ -93,6 +110,20 @@ def cmd_run(args: argparse.Namespace) -> int:
     extra = f" and {len(figures)} figures" if figures else ""
     print(f"\n  wrote {out / 'metrics.json'}{extra}")
     return 0
+
+
+def _check_writable(out: Path) -> None:
+    """Fail before the run if the results could not be written to ``out``."""
+    import tempfile
+
+    if out.exists() and not out.is_dir():
+        raise OSError(f"--out {out}: exists and is not a folder; give a folder for the results")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".write-test-"):
+            pass
+    except OSError as exc:
+        raise OSError(f"--out {out}: cannot write results there ({exc.strerror})") from None
 
 
 def _save_figures(res, out: Path) -> list[Path]:
@@ -192,20 +223,176 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+def _write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a new file beside it and a rename: ``path`` is never
+    partial (an interrupted run leaves the previous file or none)."""
+    import secrets
+
+    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
-        return args.func(args)
-    except KeyboardInterrupt:
-        print("freqsep: interrupted", file=sys.stderr)
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The ``freqsep`` command; returns the exit status.
+
+    Ctrl-C (SIGINT) ends a command in any phase with status 130 and one stderr line,
+    ``freqsep: interrupted`` (after a newline if a progress bar is on the line), never a
+    traceback. The first SIGINT raises KeyboardInterrupt, later ones do nothing; one that library
+    code swallows (in a finalizer or a C callback) is raised again, and any exception that
+    escapes after a SIGINT counts as the interrupt. Run as the command (``argv`` None), a
+    watchdog thread ends the process if it has not stopped 0.4 s after the SIGINT; inside
+    Numba's compiler or cache loader the KeyboardInterrupt is not raised at all (raised inside
+    one of its C callbacks it can leave a broken function behind, then a segfault), the
+    watchdog ends the process instead. SIGINT is ignored once the command is done, so one
+    arriving while the process exits prints nothing. A compiled call that holds the GIL (a
+    Numba kernel) is interrupted only when it returns.
+    """
+    import _thread
+    import signal
+    import threading
+    import time
+
+    class LineTracker:  # sys.stderr, remembering whether what was written so far ends a line
+        def __init__(self, stream):
+            self.stream, self.at_line_start = stream, True
+
+        def write(self, text):
+            if text:
+                self.at_line_start = text.endswith("\n")
+            return self.stream.write(text)
+
+        def __getattr__(self, name):
+            return getattr(self.stream, name)
+
+    command = argv is None
+    err = LineTracker(sys.stderr)
+    interrupted, done = threading.Event(), threading.Event()  # a SIGINT came; ended without
+    pending, raised = threading.Event(), threading.Event()  # not raised yet; raised
+    said = threading.Lock()
+
+    def say(raw: bool = False) -> None:
+        if not said.acquire(blocking=False):
+            return
+        text = ("" if err.at_line_start else "\n") + "freqsep: interrupted\n"
+        try:
+            if raw:  # from the watchdog: no Python-level buffer (its lock may be held)
+                os.write(err.stream.fileno(), text.encode())
+            else:
+                err.stream.write(text)
+                err.stream.flush()
+        except (OSError, ValueError, AttributeError):
+            pass
+
+    def stopped() -> int:
+        say()
+        try:
+            sys.stdout.flush()
+        except (OSError, ValueError):
+            pass
         return 130
+
+    def in_numba(frame) -> bool:
+        while frame is not None:
+            if frame.f_globals.get("__name__", "").startswith(("numba.", "llvmlite.")):
+                return True
+            frame = frame.f_back
+        return False
+
+    def on_sigint(signum, frame):
+        if raised.is_set() and not pending.is_set():
+            return  # another Ctrl-C while stopping
+        interrupted.set()
+        pending.set()
+        if wakeup is not None and in_numba(frame):
+            return  # the watchdog signals again until it lands outside Numba, or ends the process
+        pending.clear()
+        raised.set()
+        raise KeyboardInterrupt
+
+    def unraisable(info) -> None:
+        if isinstance(info.exc_value, KeyboardInterrupt):  # swallowed where it was raised
+            pending.set()
+            _thread.interrupt_main(signal.SIGINT)
+        else:
+            old_hook(info)
+
+    def watchdog(fd: int) -> None:
+        try:
+            while True:
+                data = os.read(fd, 64)  # signal numbers, from the C-level handler
+                if not data:  # closed: the command is done
+                    os.close(fd)
+                    return
+                if signal.SIGINT in data:  # fd stays open: interrupt_main() writes to it too
+                    break
+        except OSError:
+            return
+        deadline = time.monotonic() + 0.4
+        while not done.wait(0.02):
+            if time.monotonic() > deadline:
+                say(raw=True)
+                os._exit(130)
+            if pending.is_set():
+                _thread.interrupt_main(signal.SIGINT)
+
+    old_hook = sys.unraisablehook
+    main_thread = threading.current_thread() is threading.main_thread()  # else: no handling
+    old_sigint = signal.getsignal(signal.SIGINT) if main_thread else None
+    wakeup = None
+    if main_thread:
+        sys.stderr, sys.unraisablehook = err, unraisable
+        signal.signal(signal.SIGINT, on_sigint)
+        if command:
+            r, w = os.pipe()
+            try:
+                os.set_blocking(w, False)
+                wakeup = (w, signal.set_wakeup_fd(w, warn_on_full_buffer=False))
+            except (OSError, ValueError):  # (Windows wants a socket): no watchdog
+                os.close(r)
+                os.close(w)
+            else:
+                watcher = threading.Thread(target=watchdog, args=(r,), daemon=True)
+                watcher.start()
+    try:
+        args = build_parser().parse_args(argv)
+        status = args.func(args)
+        return stopped() if interrupted.is_set() else status
+    except KeyboardInterrupt:
+        return stopped()
     except USER_ERRORS as exc:
+        if interrupted.is_set():
+            return stopped()
         ours = type(exc).__module__.startswith("freqsep") or isinstance(exc, OSError)
         if os.environ.get("FREQSEP_DEBUG") or not ours:
             raise
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         print(f"freqsep: error: {msg}", file=sys.stderr)
         return 2
+    except BaseException:
+        if interrupted.is_set():
+            return stopped()
+        raise
+    finally:
+        if not interrupted.is_set():
+            done.set()
+        if main_thread:
+            if sys.stderr is err:
+                sys.stderr = err.stream
+            sys.unraisablehook = old_hook
+            signal.signal(signal.SIGINT, signal.SIG_IGN if command else old_sigint)
+            if wakeup is not None:
+                signal.set_wakeup_fd(wakeup[1])
+                os.close(wakeup[0])
 
 
 if __name__ == "__main__":

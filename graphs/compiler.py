@@ -6,25 +6,21 @@ then every block's update kernel. A second, *locating* variant checks each outpu
 is computed and returns (sample, block, port) of the first non-finite value; it is used only
 after the fast loop reported one.
 
-The source is written to a cache folder under a name that hashes the structure (block kernels,
-wiring, widths, probe decimations) and the kernel modules' contents, and imported from there, so
-Numba's on-disk cache serves a second process.
+The source is written to the per-user cache folder under a name that hashes it (block kernels,
+wiring, widths, probe decimations) and the kernel modules' contents, and loaded from there, so
+Numba's on-disk cache serves a second process (:mod:`freqsep.graphs.cache`: folder checks,
+atomic writes, hash check on load; in memory when the folder is not usable).
 """
 
 from __future__ import annotations
 
-import hashlib
-import importlib.util
-import os
-import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
-import numba
+import numpy as np
 
+from .cache import load_graph_module, module_in_memory
 from .validation import Plan
 
 _KERNEL_HEADER = "import numpy as np\nfrom numba import njit\nfrom importlib import import_module\n"
@@ -47,6 +43,39 @@ def _kernel_ref(fn) -> tuple[str, str]:
     return py.__module__, py.__qualname__
 
 
+CALL_ABOVE = 280
+"""Update kernels with at least this many bytes of Python bytecode are called as separately
+compiled functions (``kernel.called``) instead of being inlined into the graph loop: each is
+compiled once per signature and cached on disk across graphs, which cuts a large graph's first
+compile (the paper graph: 36 s to 2x s) for a small cost per call; smaller kernels, whose
+values should stay in registers, are inlined."""
+
+
+def packed_layout(plan: Plan) -> tuple[dict[str, int], np.ndarray]:
+    """Offsets of packed outputs that are not all scalars, as runtime data.
+
+    Returns ``{block: first slot}`` and the int64 array ``LAYOUT`` the generated loop reads:
+    output j of the block spans ``pk[LAYOUT[slot + j] : LAYOUT[slot + j + 1]]``. The widths
+    stay out of the source, so a change of width (a tap count, a model order) does not change
+    the generated code and its cache entry.
+    """
+    slots: dict[str, int] = {}
+    layout: list[int] = []
+    for n in plan.order:
+        b = plan.blocks[n]
+        if b.output_kernel is None or not b.packed_outputs:
+            continue
+        if all(p.width == 1 for p in b.outputs):
+            continue
+        slots[n] = len(layout)
+        off = 0
+        for p in b.outputs:
+            layout.append(off)
+            off += p.width
+        layout.append(off)
+    return slots, np.array(layout or [0], dtype=np.int64)
+
+
 def generate(plan: Plan) -> tuple[str, list[str], list[tuple[str, str]]]:
     """Python source of the graph loop; also the block order and the port order."""
     blocks = plan.blocks
@@ -54,8 +83,8 @@ def generate(plan: Plan) -> tuple[str, list[str], list[tuple[str, str]]]:
     bidx = {n: i for i, n in enumerate(names)}
     imports: dict[tuple[str, str], str] = {}
 
-    def ref(fn) -> str:
-        key = _kernel_ref(fn)
+    def ref(fn, attr: str = "") -> str:
+        key = (*_kernel_ref(fn), attr)
         if key not in imports:
             imports[key] = f"K{len(imports)}"
         return imports[key]
@@ -78,6 +107,7 @@ def generate(plan: Plan) -> tuple[str, list[str], list[tuple[str, str]]]:
             return ["(" + "".join(v + ", " for v in vals) + ")"]
         return vals
 
+    layout_slots, _ = packed_layout(plan)
     out_lines: list[tuple[str, list[str]]] = []
     for n in names:
         b = blocks[n]
@@ -89,13 +119,14 @@ def generate(plan: Plan) -> tuple[str, list[str], list[tuple[str, str]]]:
         lines = []
         if b.packed_outputs:
             lines.append(f"pk{i}, = {ref(b.output_kernel)}({args})")
-            off = 0
-            for p, v in zip(b.outputs, outs, strict=True):
-                if p.width == 1:
-                    lines.append(f"{v} = pk{i}[{off}]")
+            slots = layout_slots.get(n)
+            for j, (p, v) in enumerate(zip(b.outputs, outs, strict=True)):
+                if slots is None:  # all outputs scalar: their index is the port's position
+                    lines.append(f"{v} = pk{i}[{j}]")
+                elif p.width == 1:
+                    lines.append(f"{v} = pk{i}[LAYOUT[{slots + j}]]")
                 else:
-                    lines.append(f"{v} = pk{i}[{off}:{off + p.width}]")
-                off += p.width
+                    lines.append(f"{v} = pk{i}[LAYOUT[{slots + j}]:LAYOUT[{slots + j + 1}]]")
         elif outs:
             lines.append(f"{', '.join(outs)}, = {ref(b.output_kernel)}({args})")
         else:
@@ -112,7 +143,9 @@ def generate(plan: Plan) -> tuple[str, list[str], list[tuple[str, str]]]:
             continue
         i = bidx[n]
         args = ", ".join([f"k, P{i}, S{i}"] + inputs_of(n, False))
-        upd_lines.append(f"{ref(blocks[n].update_kernel)}({args})")
+        fn = blocks[n].update_kernel
+        big = len(getattr(fn, "py_func", fn).__code__.co_code) >= CALL_ABOVE
+        upd_lines.append(f"{ref(fn, '.called' if big and hasattr(fn, 'called') else '')}({args})")
 
     # One cheap test per sample: the sum of the outputs times 0.0 is NaN if any output is NaN or
     # Inf. A sum of large finite values can also overflow; the locating pass then finds no
@@ -125,7 +158,7 @@ def generate(plan: Plan) -> tuple[str, list[str], list[tuple[str, str]]]:
     for v in vectors:
         chk.append(f"chk += np.sum({v}) * 0.0")
 
-    sig = ", ".join(["n", "k0"] + [f"P{i}, S{i}" for i in range(len(names))])
+    sig = ", ".join(["n", "k0", "LAYOUT"] + [f"P{i}, S{i}" for i in range(len(names))])
 
     def body(locate: bool) -> list[str]:
         name = "locate_graph" if locate else "run_graph"
@@ -144,7 +177,7 @@ def generate(plan: Plan) -> tuple[str, list[str], list[tuple[str, str]]]:
                         src.append(f"        if not np.isfinite({v}):")
                         src.append(f"            return i, {bidx[n]}, {j}")
                     else:  # an element loop: np.all(np.isfinite(...)) would allocate
-                        src.append(f"        for q in range({p.width}):")
+                        src.append(f"        for q in range({v}.shape[0]):")
                         src.append(f"            if not np.isfinite({v}[q]):")
                         src.append(f"                return i, {bidx[n]}, {j}")
         if not locate:
@@ -154,47 +187,11 @@ def generate(plan: Plan) -> tuple[str, list[str], list[tuple[str, str]]]:
         return src
 
     head = [
-        f"{alias} = getattr(import_module({mod!r}), {qual!r})"
-        for (mod, qual), alias in imports.items()
+        f"{alias} = getattr(import_module({mod!r}), {qual!r}){attr}"
+        for (mod, qual, attr), alias in imports.items()
     ]
     lines = head + ["", "", "@GRAPH_JIT"] + body(False) + ["", "", "@GRAPH_JIT"] + body(True)
     return "\n".join(lines) + "\n", names, ports
-
-
-def _fingerprint(source: str) -> str:
-    # Kernels inline helpers from other modules (values, lines, rls): hash every module of the
-    # kernels' packages, so that a change anywhere there gives the graph a new cache file.
-    h = hashlib.sha256(source.encode())
-    h.update(numba.__version__.encode())
-    folders = set()
-    for line in source.splitlines():
-        if "import_module(" in line and "getattr" in line:
-            name = line.split("import_module(")[1].split(")")[0].strip("'\"")
-            f = getattr(sys.modules.get(name), "__file__", None)
-            if f:
-                folders.add(Path(f).parent)
-    for folder in sorted(folders):
-        for f in sorted(folder.glob("*.py")):
-            h.update(f.name.encode())
-            h.update(f.read_bytes())
-    return h.hexdigest()[:20]
-
-
-def cache_dir() -> Path:
-    """Folder of generated graph kernels: ``$FREQSEP_CACHE_DIR`` or ``~/.cache/freqsep``."""
-    root = os.environ.get("FREQSEP_CACHE_DIR") or os.path.join(
-        os.path.expanduser("~"), ".cache", "freqsep"
-    )
-    path = Path(root) / "graphs"
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = path / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError:
-        path = Path(tempfile.gettempdir()) / "freqsep-graphs"
-        path.mkdir(parents=True, exist_ok=True)
-    return path
 
 
 def compile_plan(plan: Plan, *, debug: bool = False, cache: bool = True) -> CompiledGraph:
@@ -207,28 +204,12 @@ def compile_plan(plan: Plan, *, debug: bool = False, cache: bool = True) -> Comp
             if key.startswith("K") and hasattr(val, "py_func"):
                 ns[key] = val.py_func
         return CompiledGraph(ns["run_graph"], ns["locate_graph"], source, names, ports, None)
-    text = _KERNEL_HEADER + f"GRAPH_JIT = njit(cache={cache}, _nrt=False)\n\n" + source
-    if cache:
-        path = cache_dir() / f"fsgraph_{_fingerprint(text)}.py"
-        if not path.exists():
-            tmp = path.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_text(text)
-            os.replace(tmp, path)
-        module = _import_file(path)
+
+    def text(on_disk: bool) -> str:
+        return _KERNEL_HEADER + f"GRAPH_JIT = njit(cache={on_disk}, _nrt=False)\n\n" + source
+
+    if cache:  # the per-user cache folder, or in memory if it is not usable (see graphs.cache)
+        module, path = load_graph_module(text)
     else:
-        module = ModuleType("fsgraph_nocache")
-        exec(compile(text, "<freqsep-graph>", "exec"), module.__dict__)  # noqa: S102
-        path = None
+        module, path = module_in_memory(text(False)), None
     return CompiledGraph(module.run_graph, module.locate_graph, source, names, ports, path)
-
-
-def _import_file(path: Path) -> ModuleType:
-    name = path.stem
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module

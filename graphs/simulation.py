@@ -10,7 +10,7 @@ import numpy as np
 
 from ..blocks.base import Block
 from ..blocks.records import record
-from .compiler import compile_plan
+from .compiler import compile_plan, packed_layout
 from .errors import NonFiniteError
 from .validation import validate
 
@@ -33,6 +33,7 @@ class Simulation:
         self.debug = debug
         self.chunk = max(int(chunk), 1)
         self._compiled = compile_plan(self.plan, debug=debug, cache=cache)
+        self._layout = packed_layout(self.plan)[1]
         self.order: list[str] = self._compiled.block_names
         self.blocks: dict[str, Block] = {n: self.plan.blocks[n] for n in self.order}
         self.reset()
@@ -92,7 +93,7 @@ class Simulation:
         args = self._arguments()
         if n == 0:
             self._compiled.run(0, self.k, *args)  # compiles (or loads from the cache)
-        report = _progress_printer(n) if progress is True else (progress or None)
+        report = progress_printer(n) if progress is True else (progress or None)
         start = self.k
         t0 = time.perf_counter()
         while self.k < start + n:
@@ -118,7 +119,7 @@ class Simulation:
 
     # -- internals -----------------------------------------------------------------------
     def _arguments(self) -> list:
-        args: list = []
+        args: list = [self._layout]
         for name in self.order:
             args.append(record(self._params[name]))
             args.append(record(self._state[name]))
@@ -156,7 +157,8 @@ class Simulation:
         return f"Simulation({len(self.order)} blocks, k={self.k})"
 
 
-def _progress_printer(total: int) -> Callable[[int, int], None]:
+def progress_printer(total: int) -> Callable[[int, int], None]:
+    """A ``report(done, n)`` that draws a progress bar with the rate on stderr."""
     t0 = time.perf_counter()
 
     def report(done: int, n: int) -> None:
@@ -164,7 +166,7 @@ def _progress_printer(total: int) -> Callable[[int, int], None]:
         bar = "#" * int(30 * frac)
         dt = time.perf_counter() - t0
         rate = done / dt if dt > 0 else 0.0
-        sys.stderr.write(f"\r[{bar:<30}] {done:>10,}/{n:,} samples  {rate / 1e6:6.2f} M/s")
+        sys.stderr.write(f"\r[{bar:<30}] {done:>12,}/{n:,} samples  {rate / 1e6:6.2f} M/s")
         sys.stderr.flush()
 
     return report

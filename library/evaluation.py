@@ -22,6 +22,15 @@ Least-squares optima (lags of model outputs, ``numpy.linalg.lstsq``):
 
 :func:`evaluate_run` is what a ``freqsep run`` reports; :class:`EvaluationSettings` names every
 window and resolution it uses.
+
+Streaming (flat memory, for runs of up to 1e8 samples fed in chunks):
+
+* :class:`WelchAccumulator`: the Welch PSD of a signal fed chunk by chunk, segments continuing
+  across chunk boundaries (equal to :func:`scipy.signal.welch` of the concatenation);
+* :class:`LeastSquaresAccumulator`: ``min_w ||d + X w||^2`` from row blocks of ``[X | d]`` by a
+  chunked QR (TSQR): only the ``(p + 1) x (p + 1)`` triangle ``R`` is kept;
+* :class:`RunEvaluator`: :func:`evaluate_run` chunk by chunk; :func:`evaluate_run` feeds its
+  whole-run arrays through it, so both are one implementation.
 """
 
 from __future__ import annotations
@@ -31,10 +40,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import scipy.fft
+from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
 from . import lti
+from .lti.streaming import LfilterSimulator
 
 __all__ = [
     "EvaluationSettings",
@@ -55,9 +67,19 @@ __all__ = [
     "RegionEvaluation",
     "RunEvaluation",
     "evaluate_run",
+    "WelchAccumulator",
+    "LeastSquaresAccumulator",
+    "RunEvaluator",
 ]
 
 Band = tuple[float, float]
+
+#: samples per chunk with which :func:`evaluate_run` feeds :class:`RunEvaluator`
+EVALUATION_CHUNK = 262_144
+#: target size (float64 elements) of one row block of a least-squares update
+_BLOCK_ELEMENTS = 1 << 20
+#: Welch segments transformed in one batch
+_SEGMENT_BATCH = 64
 
 
 @dataclass(frozen=True)
@@ -92,8 +114,21 @@ class EvaluationSettings:
 def evaluation_window(n: int, done_at: int, settings: EvaluationSettings | None = None) -> slice:
     """Samples evaluated in a run of ``n`` whose schedule finished at ``done_at`` (-1: never)."""
     st = settings or EvaluationSettings()
-    start = done_at if 0 <= done_at < n - st.schedule_margin else int(st.fallback_start * n)
+    start = done_at if _schedule_window_valid(n, done_at, st) else int(st.fallback_start * n)
     return slice(start, n)
+
+
+def _schedule_window_valid(n: int, done_at: int, st: EvaluationSettings) -> bool:
+    """Whether the window starts at ``done_at``: ``0 <= done_at < n - schedule_margin``."""
+    return 0 <= done_at < n - st.schedule_margin
+
+
+def _bound_start(n: int, window_start: int, st: EvaluationSettings) -> int:
+    """First sample of the bounds' segment ``[n - m, n)``, ``m = max(n - start, min(n, B))``.
+
+    Equals ``min(window_start, n - min(n, bound_min_samples))``.
+    """
+    return n - max(n - window_start, min(n, st.bound_min_samples))
 
 
 def _model(m: Any, fs: float | None) -> lti.DiscreteLTI:
@@ -139,17 +174,117 @@ def band_powers(
 
     ``bands``: a count of uniform bands ``[b fs/(2N), (b+1) fs/(2N))`` or a list of
     ``(lo, hi)`` in Hz. A band with ``hi >= fs/2`` includes the Nyquist bin, so uniform band
-    powers sum to the Welch estimate of the total power.
+    powers sum to the Welch estimate of the total power. The PSD is
+    ``scipy.signal.welch(x, fs, window="hann", nperseg=min(nperseg, len(x)))``, computed by
+    :class:`WelchAccumulator` (one implementation for whole arrays and chunks).
     """
-    x = _as_signal(x, "x")
-    edges = _uniform(bands, fs) if isinstance(bands, (int, np.integer)) else list(bands)
-    f, pxx = signal.welch(x, fs=fs, window="hann", nperseg=min(nperseg, x.size))
+    acc = WelchAccumulator(fs, nperseg)
+    acc.update(_as_signal(x, "x"))
+    return acc.band_powers(bands)
+
+
+def _band_edges(bands: int | Sequence[Band], fs: float) -> list[Band]:
+    if isinstance(bands, (int, np.integer)):
+        return _uniform(int(bands), fs)
+    return [(float(lo), float(hi)) for lo, hi in bands]
+
+
+def _integrate_bands(
+    f: NDArray[np.float64], pxx: NDArray[np.float64], edges: Sequence[Band], fs: float
+) -> NDArray[np.float64]:
+    """``P_b = df * sum_{lo <= f < hi} pxx(f)`` (``f >= lo`` when ``hi >= fs/2``)."""
     df = f[1] - f[0]
     out = np.empty(len(edges))
     for j, (lo, hi) in enumerate(edges):
         sel = (f >= lo) & (f < hi) if hi < fs / 2 else (f >= lo)
         out[j] = np.sum(pxx[sel]) * df
     return out
+
+
+def _periodograms(segments: NDArray[np.float64], window: NDArray[np.float64]) -> NDArray:
+    """``|FFT(w (x_s - mean x_s))|^2`` of each row ``x_s`` (one-sided bins, unscaled)."""
+    x = (segments - segments.mean(axis=-1, keepdims=True)) * window
+    spec = scipy.fft.rfft(x, axis=-1)
+    return spec.real**2 + spec.imag**2
+
+
+class WelchAccumulator:
+    """Welch PSD of a signal fed in chunks, equal to ``scipy.signal.welch`` of the whole signal.
+
+    Segments of ``L = nperseg`` samples start every ``L - L // 2`` samples (50 % overlap) of the
+    concatenated signal, whatever the chunking; each is detrended (mean removed), Hann-windowed
+    (``w = scipy.signal.get_window("hann", L)``) and transformed::
+
+        S(f) = c(f) / (K fs sum_t w(t)^2) * sum_s |X_s(f)|^2,
+        X_s(f) = sum_t w(t) (x_s(t) - mean x_s) exp(-j 2 pi f t / fs)
+
+    over the ``K`` complete segments; ``c = 2`` except at DC and Nyquist (one-sided density).
+    A signal shorter than ``L`` is one segment of its own length (as ``welch`` with
+    ``nperseg = len(x)``): up to ``L`` samples are buffered until the length is known.
+
+    Memory: the segment still open (< ``L`` samples) and the sum of periodograms (``L/2 + 1``).
+    """
+
+    def __init__(self, fs: float, nperseg: int = 4096) -> None:
+        if isinstance(nperseg, bool) or int(nperseg) != nperseg or nperseg < 1:
+            raise ValueError(f"nperseg must be a positive integer, got {nperseg!r}")
+        if not np.isfinite(fs) or fs <= 0:
+            raise ValueError(f"fs must be a finite rate > 0 Hz, got {fs!r}")
+        self.fs = float(fs)
+        self.nperseg = int(nperseg)
+        self._step = self.nperseg - self.nperseg // 2
+        self._window = signal.get_window("hann", self.nperseg)
+        self._open = np.zeros(0)  # samples from the start of the next segment on
+        self._sum = np.zeros(self.nperseg // 2 + 1)
+        self._segments = 0
+        self._samples = 0
+
+    @property
+    def samples(self) -> int:
+        """Samples fed so far."""
+        return self._samples
+
+    def update(self, x: ArrayLike) -> None:
+        """Feed the next chunk (1-D; may be empty or shorter than ``nperseg``)."""
+        x = np.asarray(x, dtype=np.float64)
+        if x.ndim != 1:
+            raise ValueError(f"x must be a 1-D chunk, got shape {x.shape}")
+        if x.size == 0:
+            return
+        self._samples += x.size
+        data = np.concatenate([self._open, x])
+        L, step = self.nperseg, self._step
+        if data.size < L:
+            self._open = data
+            return
+        k = (data.size - L) // step + 1  # complete segments starting at 0, step, ...
+        segs = sliding_window_view(data, L)[::step][:k]
+        for b in range(0, k, _SEGMENT_BATCH):
+            self._sum += _periodograms(segs[b : b + _SEGMENT_BATCH], self._window).sum(axis=0)
+        self._segments += k
+        self._open = data[k * step :].copy()
+
+    def psd(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(f, pxx)`` as ``scipy.signal.welch(x, fs, window="hann", nperseg=min(L, len(x)))``."""
+        if self._samples == 0:
+            raise ValueError("WelchAccumulator.psd: no samples were fed")
+        if self._segments == 0:  # shorter than nperseg: one segment of the whole signal
+            L = self._open.size
+            window = signal.get_window("hann", L)
+            total, count = _periodograms(self._open[None, :], window)[0], 1
+        else:
+            L, window, total, count = self.nperseg, self._window, self._sum, self._segments
+        pxx = total / count / (self.fs * np.sum(window * window))
+        if L % 2:
+            pxx[1:] *= 2.0
+        else:
+            pxx[1:-1] *= 2.0
+        return scipy.fft.rfftfreq(L, 1.0 / self.fs), pxx
+
+    def band_powers(self, bands: int | Sequence[Band]) -> NDArray[np.float64]:
+        """Band powers of the PSD, as :func:`band_powers`."""
+        f, pxx = self.psd()
+        return _integrate_bands(f, pxx, _band_edges(bands, self.fs), self.fs)
 
 
 def band_reduction_db(
@@ -179,21 +314,105 @@ class LSResult:
     """Least-squares feed-forward optimum.
 
     ``weights[g]`` are the FIR taps of group g (a region, or an actuator for the full-band
-    case); ``residual`` is the PES ``d + X w`` with the optimum applied, from sample ``skip``
-    on; ``reduction_db`` is ``10 log10(mean(d^2) / mean(residual^2))`` over those samples.
+    case); ``reduction_db`` is ``10 log10(sum d^2 / sum (d + X w)^2)`` over the rows solved.
+    ``residual`` is the PES ``d + X w`` with the optimum applied, from sample ``skip`` on, where
+    the whole signals were given (:func:`structure_optimum`, :func:`fullband_fir_optimum`);
+    ``None`` from the streaming evaluation (:class:`RunEvaluator`, :func:`evaluate_run`), which
+    never holds a whole-run array.
     """
 
     weights: list[NDArray[np.float64]]
-    residual: NDArray[np.float64]
+    residual: NDArray[np.float64] | None
     reduction_db: float
 
 
-def _solve(columns: list[NDArray[np.float64]], d: NDArray[np.float64], skip: int) -> LSResult:
-    x = np.hstack(columns)[skip:]
+class LeastSquaresAccumulator:
+    """``min_w ||d + X w||^2`` from row blocks of ``[X | d]``, by a chunked QR (TSQR).
+
+    Keeps the triangle ``R`` of ``[X | d] = Q R`` (shape ``(p + 1, p + 1)``): each update
+    re-factorises ``[R; X_chunk | d_chunk]``, which has the same ``R`` (up to row signs) as the
+    rows seen so far. With ``R = [[R11, r], [0, rho]]``::
+
+        w = -R11^+ r,     ||d + X w||^2 = ||R11 w + r||^2 + rho^2,
+        reduction_db = 10 log10(sum d^2 / ||d + X w||^2),
+
+    ``R11^+`` by :func:`numpy.linalg.lstsq` with numpy's default cutoff for the whole ``X``
+    (singular values below ``eps max(rows, p) s_max`` dropped; ``R11`` has the singular values
+    of ``X``). Backward stable, unlike the normal equations ``X^T X w = -X^T d``, which square
+    the condition number of lagged narrow-band regressors. Memory ``(p + 1)^2``.
+    """
+
+    def __init__(self, n_columns: int) -> None:
+        if isinstance(n_columns, bool) or int(n_columns) != n_columns or n_columns < 1:
+            raise ValueError(f"n_columns must be a positive integer, got {n_columns!r}")
+        self.n_columns = int(n_columns)
+        self._r = np.zeros((self.n_columns + 1, self.n_columns + 1))
+        self._rows = 0
+        self._dd = 0.0
+
+    @property
+    def rows(self) -> int:
+        """Rows fed so far."""
+        return self._rows
+
+    def update(self, x_chunk: ArrayLike, d_chunk: ArrayLike) -> None:
+        """Add rows: ``x_chunk`` of shape ``(m, n_columns)``, ``d_chunk`` of shape ``(m,)``."""
+        p = self.n_columns
+        x = np.asarray(x_chunk, dtype=np.float64)
+        d = np.asarray(d_chunk, dtype=np.float64)
+        if x.ndim == 1 and p == 1:
+            x = x[:, None]
+        if x.ndim != 2 or x.shape[1] != p or d.shape != (x.shape[0],):
+            raise ValueError(
+                f"need X of shape (m, {p}) and d of shape (m,), got {x.shape} and {d.shape}"
+            )
+        block = max(p + 1, _BLOCK_ELEMENTS // (p + 1))
+        for r0 in range(0, d.size, block):
+            xb, db = x[r0 : r0 + block], d[r0 : r0 + block]
+            # column-major: LAPACK's QR on a row-major array is about 10x slower (a transpose)
+            stacked = np.empty((p + 1 + db.size, p + 1), order="F")
+            stacked[: p + 1] = self._r
+            stacked[p + 1 :, :p] = xb
+            stacked[p + 1 :, p] = db
+            self._r = np.linalg.qr(stacked, mode="r")
+            self._rows += db.size
+            self._dd += float(db @ db)
+
+    def merge(self, other: LeastSquaresAccumulator) -> None:
+        """Add the rows another accumulator (same ``n_columns``) has seen."""
+        if other.n_columns != self.n_columns:
+            raise ValueError(f"cannot merge {other.n_columns} columns into {self.n_columns}")
+        if other._rows == 0:
+            return
+        self._r = np.linalg.qr(np.vstack([self._r, other._r]), mode="r")
+        self._rows += other._rows
+        self._dd += other._dd
+
+    def solve(self) -> tuple[NDArray[np.float64], float]:
+        """``(weights, reduction_db)`` of the rows fed so far."""
+        if self._rows == 0:
+            raise ValueError("LeastSquaresAccumulator.solve: no rows were fed")
+        p = self.n_columns
+        r11, r, rho = self._r[:p, :p], self._r[:p, p], self._r[p, p]
+        cutoff = np.finfo(np.float64).eps * max(self._rows, p)
+        w = np.linalg.lstsq(r11, -r, rcond=cutoff)[0]
+        fit = r11 @ w + r
+        residual_power = float(fit @ fit + rho * rho)
+        return w, float(10.0 * np.log10(self._dd / residual_power))
+
+
+def _split(w: NDArray[np.float64], sizes: Sequence[int]) -> list[NDArray[np.float64]]:
+    return np.split(w, np.cumsum(sizes)[:-1])
+
+
+def _solve(
+    x: NDArray[np.float64], sizes: Sequence[int], d: NDArray[np.float64], skip: int
+) -> LSResult:
+    """Whole-array optimum (``numpy.linalg.lstsq``) over rows ``skip:``, with the residual."""
+    x = x[skip:]
     w = np.linalg.lstsq(x, -d[skip:], rcond=None)[0]
     residual = d[skip:] + x @ w
-    sizes = np.cumsum([c.shape[1] for c in columns])[:-1]
-    return LSResult(np.split(w, sizes), residual, power_reduction_db(d[skip:], residual))
+    return LSResult(_split(w, sizes), residual, power_reduction_db(d[skip:], residual))
 
 
 def _pair(a: ArrayLike, d: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -202,6 +421,110 @@ def _pair(a: ArrayLike, d: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.f
     if a.size != d.size:
         raise ValueError(f"a and d must have the same length, got {a.size} and {d.size}")
     return a, d
+
+
+class _LaggedStream:
+    """Regressors ``X[k, g L + j] = z_g(k - j)`` (j < L) of filter chains ``z_g = F_g a``.
+
+    Each chain is a list of streaming filters (``.process(chunk)`` carrying state), run from
+    sample 0 of the run; the last ``L - 1`` samples of every ``z_g`` are carried to the next
+    chunk (zero before sample 0, as :func:`lagged_regressors`).
+    """
+
+    def __init__(self, chains: list[list[Any]], n_lags: int) -> None:
+        if isinstance(n_lags, bool) or int(n_lags) != n_lags or n_lags < 1:
+            raise ValueError(f"the number of taps must be a positive integer, got {n_lags!r}")
+        self.chains = chains
+        self.n_lags = int(n_lags)
+        self._tails = np.zeros((len(chains), self.n_lags - 1))
+
+    @property
+    def sizes(self) -> list[int]:
+        """Columns per group."""
+        return [self.n_lags] * len(self.chains)
+
+    @property
+    def n_columns(self) -> int:
+        """Columns of ``X``."""
+        return self.n_lags * len(self.chains)
+
+    def advance(self, a_chunk: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Run the chains over the next chunk; returns ``[tail | z]`` per group for :meth:`rows`."""
+        z = np.empty((len(self.chains), a_chunk.size))
+        for g, chain in enumerate(self.chains):
+            y = a_chunk
+            for stage in chain:
+                y = stage.process(y)
+            z[g] = y
+        full = np.concatenate([self._tails, z], axis=1)
+        self._tails = full[:, a_chunk.size :].copy()
+        return full
+
+    def rows(self, full: NDArray[np.float64], r0: int, r1: int) -> NDArray[np.float64]:
+        """Rows ``r0:r1`` (chunk-relative) of ``X`` from :meth:`advance`'s ``full``."""
+        view = sliding_window_view(full, self.n_lags, axis=1)  # [g, r, i] = z_g(r + i - L + 1)
+        block = view[:, r0:r1, ::-1]  # [g, r, j] = z_g(r - j)
+        return block.transpose(1, 0, 2).reshape(r1 - r0, self.n_columns)
+
+
+def _check_regions(bank: NDArray[np.float64], region_actuator: Sequence[int], n_act: int) -> None:
+    if len(region_actuator) != bank.shape[0]:
+        raise ValueError(
+            f"region_actuator needs one entry per bank row ({bank.shape[0]}), "
+            f"got {len(region_actuator)}"
+        )
+    for i, act in enumerate(region_actuator):
+        if not 0 <= act < n_act:
+            raise ValueError(f"region_actuator[{i}] = {act} is not an index into actuators")
+
+
+class _SharedOutput:
+    """A streaming simulator shared by several chains: the output for one input chunk is
+    computed once (the chains of one chunk pass the same array)."""
+
+    def __init__(self, sim: Any) -> None:
+        self.sim = sim
+        self._last: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+
+    def process(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        if self._last is None or self._last[0] is not x:  # the input itself is kept: no id reuse
+            self._last = (x, self.sim.process(x))
+        return self._last[1]
+
+
+def _actuator_outputs(models: Sequence[lti.DiscreteLTI]) -> list[_SharedOutput]:
+    return [_SharedOutput(m.simulator(method="auto")) for m in models]
+
+
+def _structure_stream(
+    bank: NDArray[np.float64],
+    region_actuator: Sequence[int],
+    models: Sequence[lti.DiscreteLTI],
+    n_taps: int,
+    shared: list[_SharedOutput] | None = None,
+) -> _LaggedStream:
+    """Regressors ``(H_i R_act(i) a)(k - j)`` of the structure bound (H_i: FIR bank row i; the
+    LTI filters commute, so ``R_act a`` is computed once per actuator, shared with the full-band
+    bound's regressors)."""
+    _check_regions(bank, region_actuator, len(models))
+    shared = shared or _actuator_outputs(models)
+    chains = [
+        [shared[act], LfilterSimulator(bank[i], [1.0])] for i, act in enumerate(region_actuator)
+    ]
+    return _LaggedStream(chains, n_taps)
+
+
+def _fullband_stream(
+    models: Sequence[lti.DiscreteLTI], n_taps: int, shared: list[_SharedOutput] | None = None
+) -> _LaggedStream:
+    """Regressors ``(R_act a)(k - j)`` of the full-band causal FIR bound."""
+    shared = shared or _actuator_outputs(models)
+    return _LaggedStream([[s] for s in shared], n_taps)
+
+
+def _batch_optimum(stream: _LaggedStream, a: NDArray, d: NDArray, skip: int) -> LSResult:
+    full = stream.advance(a)
+    return _solve(stream.rows(full, 0, a.size), stream.sizes, d, skip)
 
 
 def structure_optimum(
@@ -220,26 +543,15 @@ def structure_optimum(
     ``u_act = sum_{i: act(i) = act} W_i a_i`` with ``a_i = H_i a`` and ``W_i`` an ``n_taps`` FIR;
     the PES is ``e = d + sum_i R_act(i) W_i H_i a``. Regressor of region i, tap j:
     ``(R_act(i) H_i a)(k - j)`` (LTI filters commute). Solves ``min_w ||e||^2`` over samples
-    ``k >= skip`` (use ``skip`` to drop the filters' start-up).
+    ``k >= skip`` (use ``skip`` to drop the filters' start-up), filters from zero state at
+    ``a[0]``, by ``numpy.linalg.lstsq``; ``residual`` is set.
 
     bank: (n_regions, L) FIR analysis filters ``H_i``; region_actuator[i]: index into actuators.
     """
     a, d = _pair(a, d)
     bank = np.atleast_2d(np.asarray(bank, dtype=np.float64))
-    if len(region_actuator) != bank.shape[0]:
-        raise ValueError(
-            f"region_actuator needs one entry per bank row ({bank.shape[0]}), "
-            f"got {len(region_actuator)}"
-        )
     models = [_model(m, fs) for m in actuators]
-    cols = []
-    for i, act in enumerate(region_actuator):
-        if not 0 <= act < len(models):
-            raise ValueError(f"region_actuator[{i}] = {act} is not an index into actuators")
-        cols.append(
-            lagged_regressors(models[act].simulate(signal.lfilter(bank[i], [1.0], a)), n_taps)
-        )
-    return _solve(cols, d, skip)
+    return _batch_optimum(_structure_stream(bank, region_actuator, models, n_taps), a, d, skip)
 
 
 def fullband_fir_optimum(
@@ -256,8 +568,8 @@ def fullband_fir_optimum(
     ``min_w || d + sum_act sum_j w_act,j (R_act a)(k - j) ||^2`` over ``k >= skip``.
     """
     a, d = _pair(a, d)
-    cols = [lagged_regressors(_model(m, fs).simulate(a), n_taps) for m in actuators]
-    return _solve(cols, d, skip)
+    models = [_model(m, fs) for m in actuators]
+    return _batch_optimum(_fullband_stream(models, n_taps), a, d, skip)
 
 
 def fir_response(taps: ArrayLike, freqs: ArrayLike, fs: float) -> NDArray[np.complex128]:
@@ -350,7 +662,11 @@ class RegionEvaluation:
 
 @dataclass(frozen=True)
 class RunEvaluation:
-    """What :func:`evaluate_run` measured."""
+    """What :func:`evaluate_run` measured.
+
+    ``spectra``: ``(f, S_dd, S_ee)``, the Welch PSDs of ``d`` (without feed-forward) and ``e``
+    over the window (``welch_nperseg``, as the band powers).
+    """
 
     window: slice
     total_db: float
@@ -358,6 +674,233 @@ class RunEvaluation:
     structure: LSResult
     fullband: LSResult
     regions: list[RegionEvaluation] = field(default_factory=list)
+    spectra: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None = None
+
+
+class _WindowStats:
+    """Sums of squares and Welch accumulators of ``d`` and ``e`` over one candidate window."""
+
+    def __init__(self, fs: float, nperseg: int) -> None:
+        self.d = WelchAccumulator(fs, nperseg)
+        self.e = WelchAccumulator(fs, nperseg)
+        self.dd = 0.0
+        self.ee = 0.0
+
+    def update(self, d: NDArray[np.float64], e: NDArray[np.float64]) -> None:
+        self.d.update(d)
+        self.e.update(e)
+        self.dd += float(d @ d)
+        self.ee += float(e @ e)
+
+
+class _SegmentedLeastSquares:
+    """One :class:`LeastSquaresAccumulator` per row interval ``[p_k, p_{k+1})`` of the run.
+
+    Rows before the first breakpoint are not kept. :meth:`solve_from` merges the intervals from
+    a breakpoint on, so every row is factorised once however many candidate starts there are.
+    """
+
+    def __init__(self, n_columns: int, breakpoints: Sequence[int]) -> None:
+        self.n_columns = n_columns
+        self.parts: dict[int, LeastSquaresAccumulator] = {}
+        for b in breakpoints:
+            self.add(b)
+
+    def add(self, breakpoint: int) -> None:
+        """A new candidate start (at or after every row fed so far)."""
+        self.parts.setdefault(int(breakpoint), LeastSquaresAccumulator(self.n_columns))
+
+    def prune(self, first: int) -> None:
+        """Drop the intervals before ``first`` (no longer a candidate)."""
+        self.parts = {b: acc for b, acc in self.parts.items() if b >= first}
+
+    def feed(
+        self, stream: _LaggedStream, full: NDArray[np.float64], d: NDArray[np.float64], c0: int
+    ) -> None:
+        """Rows ``c0 .. c0 + len(d) - 1`` of the run (``full`` from ``stream.advance``)."""
+        c1 = c0 + d.size
+        starts = sorted(self.parts)
+        block = max(1, _BLOCK_ELEMENTS // (self.n_columns + 1))
+        for k, b in enumerate(starts):
+            end = starts[k + 1] if k + 1 < len(starts) else c1
+            r0, r1 = max(b, c0), min(end, c1)
+            for b0 in range(r0, r1, block):
+                b1 = min(b0 + block, r1)
+                self.parts[b].update(stream.rows(full, b0 - c0, b1 - c0), d[b0 - c0 : b1 - c0])
+
+    def solve_from(self, first: int, sizes: Sequence[int]) -> LSResult:
+        acc = LeastSquaresAccumulator(self.n_columns)
+        for b in sorted(self.parts):
+            if b >= first:
+                acc.merge(self.parts[b])
+        if acc.rows == 0:
+            raise ValueError(
+                f"no samples for the least-squares bounds from sample {first} on "
+                "(run shorter than startup_filters bank lengths?)"
+            )
+        w, red = acc.solve()
+        return LSResult(_split(w, sizes), None, red)
+
+
+class RunEvaluator:
+    """:func:`evaluate_run` in streaming form: feed a run chunk by chunk, memory flat in ``n``.
+
+    ``update(a, d, e, done_at)`` is called for consecutive chunks from sample 0, ``n`` samples
+    in all; ``result(done_at, region_models, controller_taps)`` then gives the
+    :class:`RunEvaluation` that :func:`evaluate_run` gives for the concatenated signals.
+
+    ``done_at`` (the sample the schedule finished at, negative while unknown) fixes the window
+    ``[start, n)`` of :func:`evaluation_window`: ``start = done_at`` if
+    ``0 <= done_at < n - schedule_margin``, else ``F = int(fallback_start n)``; the bounds use
+    rows ``[s + S, n)`` with ``s = min(start, B)``, ``B = n - min(n, bound_min_samples)``, and
+    ``S = startup_filters x bank length``. Until ``done_at`` is known the evaluator accumulates
+    every candidate: window statistics from ``F`` (and from ``done_at`` once known), least
+    squares from ``min(F, B) + S``, ``B + S`` (and ``min(done_at, B) + S``). Each chunk is
+    evaluated when the next one (or :meth:`result`) arrives, so ``done_at`` may be passed with
+    the chunk it lies in or with the next one; once given it must not change.
+
+    The bound regressors ``(R_act(i) H_i a)(k - j)`` and ``(R_act a)(k - j)`` come from
+    filters run over the whole run from sample 0 (bank rows: :func:`scipy.signal.lfilter` with
+    its state; actuators: ``model.simulator("auto")``), with lags carried across chunks.
+
+    Memory: one pending chunk, plus per accumulator ``O(columns^2)`` (least squares) or
+    ``O(nperseg)`` (Welch), independent of ``n``.
+    """
+
+    def __init__(
+        self,
+        *,
+        fs: float,
+        bank: ArrayLike,
+        bands: Sequence[Band],
+        region_actuator: Sequence[int],
+        actuators: Sequence[Any],
+        n_taps: int,
+        n: int,
+        settings: EvaluationSettings | None = None,
+    ) -> None:
+        if isinstance(n, bool) or int(n) != n or n < 1:
+            raise ValueError(f"n must be a positive number of samples, got {n!r}")
+        self.settings = st = settings or EvaluationSettings()
+        self.fs = float(fs)
+        self.n = n = int(n)
+        self.bank = np.atleast_2d(np.asarray(bank, dtype=np.float64))
+        self.bands = [(float(lo), float(hi)) for lo, hi in bands]
+        self.region_actuator = [int(x) for x in region_actuator]
+        self.models = [_model(m, self.fs) for m in actuators]
+        shared = _actuator_outputs(self.models)
+        self._structure = _structure_stream(
+            self.bank, self.region_actuator, self.models, n_taps, shared
+        )
+        self._fullband = _fullband_stream(self.models, st.fullband_taps, shared)
+        self._skip = st.startup_filters * self.bank.shape[1]
+        self._fallback = int(st.fallback_start * n)
+        self._tail = n - min(n, st.bound_min_samples)
+        self._windows = {self._fallback: _WindowStats(self.fs, st.welch_nperseg)}
+        first = [_bound_start(n, self._fallback, st) + self._skip, self._tail + self._skip]
+        self._ls_structure = _SegmentedLeastSquares(self._structure.n_columns, first)
+        self._ls_fullband = _SegmentedLeastSquares(self._fullband.n_columns, first)
+        self._done_at = -1
+        self._pos = 0  # samples evaluated
+        self._pending: tuple[NDArray[np.float64], ...] | None = None
+
+    @property
+    def samples(self) -> int:
+        """Samples fed so far."""
+        return self._pos + (0 if self._pending is None else self._pending[0].size)
+
+    def update(self, a: ArrayLike, d: ArrayLike, e: ArrayLike, done_at: int = -1) -> None:
+        """Feed the next chunk of ``a`` (accelerometer), ``d`` (PES without feed-forward) and
+        ``e`` (PES); ``done_at``: the schedule's end, negative while unknown."""
+        chunk = tuple(np.array(x, dtype=np.float64) for x in (a, d, e))
+        if any(x.ndim != 1 for x in chunk) or len({x.size for x in chunk}) != 1:
+            raise ValueError(
+                f"a, d, e chunks must be 1-D of one length, got {[x.shape for x in chunk]}"
+            )
+        if self.samples + chunk[0].size > self.n:
+            raise ValueError(f"more than n = {self.n} samples fed")
+        self._set_done(done_at)
+        self._flush()
+        self._pending = chunk
+
+    def result(
+        self,
+        done_at: int,
+        region_models: Sequence[tuple[ArrayLike, ArrayLike]],
+        controller_taps: Sequence[ArrayLike],
+    ) -> RunEvaluation:
+        """The :class:`RunEvaluation` of the run (all ``n`` fed), as :func:`evaluate_run`."""
+        if done_at < 0 and self._done_at >= 0:
+            raise ValueError(f"done_at = {done_at}, but done_at = {self._done_at} was passed")
+        self._set_done(done_at)
+        self._flush()
+        if self._pos != self.n:
+            raise ValueError(f"{self._pos} samples fed, the run has n = {self.n}")
+        st, n = self.settings, self.n
+        win = evaluation_window(n, self._done_at, st)
+        stats = self._windows[win.start]
+        total = float(10.0 * np.log10(stats.dd / stats.ee))
+        pd, pe = stats.d.band_powers(self.bands), stats.e.band_powers(self.bands)
+        per_band = 10.0 * np.log10(pd / pe)
+        first = _bound_start(n, win.start, st) + self._skip
+        struct = self._ls_structure.solve_from(first, self._structure.sizes)
+        full = self._ls_fullband.solve_from(first, self._fullband.sizes)
+        regions = []
+        for i, band in enumerate(self.bands):
+            R = self.models[self.region_actuator[i]]
+            med, _, _ = model_error(region_models[i], R, band, self.fs, st.model_points)
+            ce = controller_error(
+                controller_taps[i],
+                struct.weights[i],
+                band,
+                self.fs,
+                st.controller_points,
+                st.inner_fraction,
+            )
+            regions.append(RegionEvaluation(band, float(per_band[i]), med, ce))
+        f, s_dd = stats.d.psd()
+        spectra = (f, s_dd, stats.e.psd()[1])
+        per_band_db = [float(x) for x in per_band]
+        return RunEvaluation(win, total, per_band_db, struct, full, regions, spectra)
+
+    def _set_done(self, done_at: int) -> None:
+        """Fix the window once ``done_at`` is known; drop the candidates it rules out."""
+        done_at = int(done_at)
+        if done_at < 0:
+            return
+        if self._done_at >= 0:
+            if done_at != self._done_at:
+                raise ValueError(f"done_at changed from {self._done_at} to {done_at}")
+            return
+        st = self.settings
+        if _schedule_window_valid(self.n, done_at, st) and done_at < self._pos:
+            raise ValueError(
+                f"done_at = {done_at} lies before sample {self._pos}, which was already "
+                "evaluated: pass done_at with the chunk it lies in or with the next one"
+            )
+        self._done_at = done_at
+        start = evaluation_window(self.n, done_at, st).start
+        stats = self._windows.get(start) or _WindowStats(self.fs, st.welch_nperseg)
+        self._windows = {start: stats}
+        first = _bound_start(self.n, start, st) + self._skip
+        for ls in (self._ls_structure, self._ls_fullband):
+            ls.add(first)
+            ls.prune(first)
+
+    def _flush(self) -> None:
+        """Evaluate the pending chunk."""
+        if self._pending is None:
+            return
+        a, d, e = self._pending
+        self._pending = None
+        c0, c1 = self._pos, self._pos + a.size
+        for start, stats in self._windows.items():
+            if c1 > start:
+                i = max(start - c0, 0)
+                stats.update(d[i:], e[i:])
+        self._ls_structure.feed(self._structure, self._structure.advance(a), d, c0)
+        self._ls_fullband.feed(self._fullband, self._fullband.advance(a), d, c0)
+        self._pos = c1
 
 
 def evaluate_run(
@@ -375,41 +918,41 @@ def evaluate_run(
     region_models: Sequence[tuple[ArrayLike, ArrayLike]],
     controller_taps: Sequence[ArrayLike],
     settings: EvaluationSettings | None = None,
+    chunk: int = EVALUATION_CHUNK,
 ) -> RunEvaluation:
     """Evaluate a run: PES ``e`` against ``d`` (no feed-forward), bounds from the true models.
 
     * window: :func:`evaluation_window` of the schedule's end ``done_at``;
-    * ``total_db``: :func:`power_reduction_db` over the window; ``per_band_db``: the same per
-      region band (:func:`band_reduction_db`);
-    * ``structure`` / ``fullband``: the LS optima (:func:`structure_optimum` with ``n_taps``
-      taps per region; :func:`fullband_fir_optimum` with ``settings.fullband_taps``) over the
-      window, or the last ``bound_min_samples`` if the window is shorter, skipping
-      ``startup_filters`` bank lengths;
+    * ``total_db``: ``10 log10(sum d^2 / sum e^2)`` over the window; ``per_band_db``: the
+      same per region band from Welch band powers (as :func:`band_reduction_db`);
+    * ``structure`` / ``fullband``: the LS optima (regressors of :func:`structure_optimum` with
+      ``n_taps`` taps per region; of :func:`fullband_fir_optimum` with
+      ``settings.fullband_taps``) over the window, or the last ``bound_min_samples`` if the
+      window is shorter, skipping ``startup_filters`` bank lengths; the filters run from
+      sample 0 of the run; ``residual`` is ``None``;
     * per region: :func:`model_error` of ``region_models[i]`` (``(b, a)`` of R_hat_i) against
       its actuator's R, and :func:`controller_error` of ``controller_taps[i]`` against the
       structure optimum's W_i*.
+
+    The arrays are fed through :class:`RunEvaluator` in chunks of ``chunk`` samples.
     """
-    st = settings or EvaluationSettings()
     a = _as_signal(a, "a")
     d = _as_signal(d, "d")
     e = _as_signal(e, "e")
-    n = d.size
-    bank = np.atleast_2d(np.asarray(bank, dtype=np.float64))
-    models = [_model(m, fs) for m in actuators]
-    win = evaluation_window(n, done_at, st)
-    total = power_reduction_db(d[win], e[win])
-    per_band = band_reduction_db(d[win], e[win], fs, list(bands), st.welch_nperseg)
-    m = max(n - win.start, min(n, st.bound_min_samples))
-    seg = slice(n - m, n)
-    skip = st.startup_filters * bank.shape[1]
-    struct = structure_optimum(a[seg], d[seg], bank, region_actuator, models, n_taps, skip)
-    full = fullband_fir_optimum(a[seg], d[seg], models, st.fullband_taps, skip)
-    regions = []
-    for i, band in enumerate(bands):
-        R = models[region_actuator[i]]
-        med, _, _ = model_error(region_models[i], R, band, fs, st.model_points)
-        ce = controller_error(
-            controller_taps[i], struct.weights[i], band, fs, st.controller_points, st.inner_fraction
-        )
-        regions.append(RegionEvaluation(tuple(band), float(per_band[i]), med, ce))
-    return RunEvaluation(win, total, [float(x) for x in per_band], struct, full, regions)
+    if not a.size == d.size == e.size:
+        raise ValueError(f"a, d, e must have one length, got {a.size}, {d.size}, {e.size}")
+    if chunk < 1:
+        raise ValueError(f"chunk must be >= 1, got {chunk}")
+    ev = RunEvaluator(
+        fs=fs,
+        bank=bank,
+        bands=bands,
+        region_actuator=region_actuator,
+        actuators=actuators,
+        n_taps=n_taps,
+        n=d.size,
+        settings=settings,
+    )
+    for k in range(0, d.size, chunk):
+        ev.update(a[k : k + chunk], d[k : k + chunk], e[k : k + chunk], done_at)
+    return ev.result(done_at, region_models, controller_taps)

@@ -95,21 +95,28 @@ def region_filters(spec: FreqSepSpec) -> tuple[np.ndarray, list[tuple[float, flo
 
 def frequency_separation(
     spec: FreqSepSpec,
-    a: np.ndarray,
-    d: np.ndarray,
+    a: np.ndarray | None = None,
+    d: np.ndarray | None = None,
     *,
     excitation: np.ndarray | None = None,
 ) -> FreqSepGraph:
     """Build the FREQ_SEPA graph for ``spec`` driven by the signals ``a`` and ``d``.
 
     ``a`` is the accelerometer signal (S_D vib), ``d`` the PES without feed-forward
-    (P vib + n). ``excitation``: a unit white sequence for the excitation (default: drawn from
-    ``spec.seed``).
+    (P vib + n); with ``a = d = None`` the sources ``a`` and ``d`` are empty and the signals are
+    streamed: ``sim.run(m, inputs={"a": a_chunk, "d": d_chunk})``. ``excitation``: a unit white
+    sequence for the excitation (default: ``numpy.random.default_rng(spec.seed + 7919)``
+    drawn run by run, the same numbers as one draw of the whole run).
     """
-    a = np.asarray(a, dtype=float)
-    d = np.asarray(d, dtype=float)
-    if a.ndim != 1 or a.shape != d.shape:
-        raise SpecError(f"signals: a and d must be 1-D of equal length, got {a.shape}, {d.shape}")
+    if (a is None) != (d is None):
+        raise SpecError("signals: give both a and d, or neither (to stream them)")
+    if a is not None:
+        a = np.asarray(a, dtype=float)
+        d = np.asarray(d, dtype=float)
+        if a.ndim != 1 or a.shape != d.shape:
+            raise SpecError(
+                f"signals: a and d must be 1-D of equal length, got {a.shape}, {d.shape}"
+            )
     H, edges = region_filters(spec)
     n_reg, L = H.shape
     acts = spec.actuator_names
@@ -120,7 +127,7 @@ def frequency_separation(
 
     g = Graph(fs=spec.fs, name=spec.name)
     g.add("a", blocks.ArraySource(a))
-    g.add("d", blocks.ArraySource(d))
+    g.add("d", blocks.ArraySource(d))  # empty (streamed) when a, d are None
     g.add("bank_a", blocks.FIRBank(H))
     g.connect("a", "bank_a")
     # sequential: only the active region's subband e_i, u_i are used, so the banks on e and u
@@ -162,16 +169,18 @@ def frequency_separation(
             ),
         )
 
-    rng = np.random.default_rng(spec.seed + 7919)
-    w = rng.standard_normal(a.size) if excitation is None else np.asarray(excitation, float)
+    w = None if excitation is None else np.asarray(excitation, float)
     e_inputs = ["d"]
+    # the PES e = d + sum_act R_act u_act, added before the regions: with schedule.error =
+    # "fullband" their controllers read it
+    g.add("e", blocks.Sum("+" * (1 + len(acts))))
     for c, act in enumerate(acts):
         mine = [i for i in range(n_reg) if ract[i] == c]
         if "excitation" in factories:
             exc = factories["excitation"](spec, act)
         else:
             taps = H if sched.band_limited_excitation else None
-            exc = blocks.Excitation(sequence=w, taps=taps, unit_output=joint)
+            exc = blocks.Excitation(seed=spec.seed + 7919, sequence=w, taps=taps, unit_output=joint)
         g.add(f"exc:{act}", exc)
         g.connect(f"scheduler.level{c}", f"exc:{act}.level")
         g.connect("scheduler.region", f"exc:{act}.band")
@@ -189,7 +198,6 @@ def frequency_separation(
         for j, i in enumerate(mine):
             _add_region(g, spec, i, act, j, delay, factories)
             g.connect(f"joint.u{i}" if joint else f"{Names.controller(i)}.u", f"u:{act}.in{j + 1}")
-    g.add("e", blocks.Sum("+" * len(e_inputs)))
     for j, src in enumerate(e_inputs):
         g.connect(src, f"e.in{j}")
     g.connect("e", "bank_e.in")

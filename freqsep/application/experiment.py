@@ -6,14 +6,16 @@ records, the evaluation and the ``metrics.json`` content (schema in :data:`METRI
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from ..graphs.simulation import progress_printer
 from ..library import evaluation, lti
-from ..library.scenario import make_signals
+from ..library.scenario import signal_stream
 from .builder import FreqSepGraph, frequency_separation
 from .config import RunConfig
 
@@ -22,8 +24,16 @@ METRICS_SCHEMA = {
     "drive": "where the models came from",
     "fs": "sample rate [Hz]",
     "samples": "samples simulated",
-    "samples_per_second": "simulation throughput (compilation and evaluation excluded)",
-    "compile_seconds": "graph build + kernel compilation (or cache load)",
+    "samples_per_second": "simulation throughput (samples / simulation_seconds)",
+    "compile_seconds": "graph build + kernel compilation (or cache load), alone",
+    "signal_seconds": "generating the scenario's signals, alone",
+    "simulation_seconds": "the compiled loop, alone",
+    "evaluation_seconds": "streaming statistics, bounds and errors, alone",
+    "figure_seconds": "writing the figures (0 with --no-figures)",
+    "pes_peak": {
+        "without": "max |d| over the evaluation window (PES without feed-forward)",
+        "with": "max |e| over the evaluation window",
+    },
     "schedule": {
         "done_at": "sample at which the last region froze (-1: not finished)",
         "events": "per region [controller phase start, freeze] sample indices",
@@ -56,13 +66,49 @@ METRICS_SCHEMA = {
 }
 
 
+class BlockRMS:
+    """RMS of consecutive blocks of ``block`` samples, accumulated chunk by chunk."""
+
+    def __init__(self, block: int) -> None:
+        self.block = int(block)
+        self._sums: list[float] = []
+        self._acc = 0.0
+        self._fill = 0
+
+    def update(self, x: np.ndarray) -> None:
+        x = np.asarray(x, dtype=float)
+        i = 0
+        if self._fill:
+            take = min(self.block - self._fill, x.size)
+            self._acc += float(np.dot(x[:take], x[:take]))
+            self._fill += take
+            i = take
+            if self._fill == self.block:
+                self._sums.append(self._acc)
+                self._acc, self._fill = 0.0, 0
+        m = (x.size - i) // self.block
+        if m:
+            blocks = x[i : i + m * self.block].reshape(m, self.block)
+            self._sums.extend(np.einsum("ij,ij->i", blocks, blocks).tolist())
+            i += m * self.block
+        if i < x.size:
+            rest = x[i:]
+            self._acc += float(np.dot(rest, rest))
+            self._fill += rest.size
+
+    def values(self) -> np.ndarray:
+        return np.sqrt(np.asarray(self._sums) / self.block)
+
+
 @dataclass
 class ExperimentResult:
-    """Everything a run produced (arrays are full-length NumPy arrays)."""
+    """What a run produced. Whole-run signals are not kept (memory stays flat in the number of
+    samples): ``records`` holds the decimated probes (coefficients, region), ``spectra`` the
+    Welch PSDs of d and e over the evaluation window, ``trace`` the PES RMS per block of
+    ``TRACE_BLOCK`` samples without and with feed-forward."""
 
     config: RunConfig
     built: FreqSepGraph
-    signals: Any
     records: dict[str, np.ndarray]
     events: np.ndarray
     theta_s: list[np.ndarray]
@@ -70,74 +116,167 @@ class ExperimentResult:
     metrics: dict[str, Any] = field(default_factory=dict)
     optimum_taps: list[np.ndarray] = field(default_factory=list)
     window: slice = field(default_factory=lambda: slice(0, 0))
+    spectra: dict[str, np.ndarray] = field(default_factory=dict)
+    trace: dict[str, np.ndarray] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
 
-    @property
-    def pes(self) -> np.ndarray:
-        return self.records[self.built.names.probe("pes")]
+
+TRACE_BLOCK = 2000
+"""Samples per point of the PES trace (``ExperimentResult.trace``)."""
+
+CHUNK = 262_144
+"""Samples per streamed chunk: signals, simulation and evaluation advance chunk by chunk."""
 
 
 def run_experiment(
-    config: RunConfig, *, progress: bool = False, evaluate: bool = True
+    config: RunConfig,
+    *,
+    progress: bool = False,
+    evaluate: bool = True,
+    on_phase: Any = None,
+    chunk: int = CHUNK,
 ) -> ExperimentResult:
-    """Simulate ``config`` and (by default) evaluate it against the true models."""
+    """Simulate ``config`` and (by default) evaluate it against the true models.
+
+    The run streams: each chunk of the scenario's signals is generated, simulated and
+    evaluated before the next, so memory does not grow with ``spec.samples``. ``on_phase``
+    (optional) is called with ``"compile"``, ``"simulation"``, ``"evaluation"`` as each starts.
+    """
     spec = config.spec
     n = int(spec.samples)
+    phase = on_phase or (lambda name: None)
+    timings = dict.fromkeys(("compile", "signal", "simulation", "evaluation"), 0.0)
     t0 = time.perf_counter()
-    sig = make_signals(spec.vibration, spec.P, spec.S_D, n, spec.fs, spec.seed)
-    built = frequency_separation(spec, sig.a, sig.d)
+    stream = signal_stream(spec.vibration, spec.P, spec.S_D, n, spec.fs, spec.seed)
+    timings["signal"] += time.perf_counter() - t0
+
+    phase("compile")
+    t0 = time.perf_counter()
+    built = frequency_separation(spec)
     sim = built.graph.compile()
     sim.run(0)  # compile (or load from the cache) outside the timed run
-    compile_s = time.perf_counter() - t0
-    records = sim.run(n, progress=progress)
-    rate = n / max(sim.last_run_seconds, 1e-12)
-    n_reg = len(spec.regions)
+    timings["compile"] = time.perf_counter() - t0
+
     names = built.names
+    n_reg = len(spec.regions)
+    acts = spec.actuator_names
+    evaluator = None
+    if evaluate:
+        evaluator = evaluation.RunEvaluator(
+            fs=spec.fs,
+            bank=built.filters,
+            bands=built.edges_hz,
+            region_actuator=built.region_actuator,
+            actuators=[lti.as_model(spec.actuators[a_], fs=spec.fs) for a_ in acts],
+            n_taps=spec.regions[0].n_q,
+            n=n,
+            settings=config.evaluation,
+        )
+    rms_d, rms_e = BlockRMS(TRACE_BLOCK), BlockRMS(TRACE_BLOCK)
+    peaks = _WindowPeaks(int(config.evaluation.fallback_start * n))
+    pes = names.probe("pes")
+    kept: dict[str, list[np.ndarray]] = {}
+    done = -1
+    report = progress_printer(n) if progress else None
+    phase("simulation")
+    k = 0
+    while k < n:
+        m = min(chunk, n - k)
+        t0 = time.perf_counter()
+        sig = stream.next(m)
+        t1 = time.perf_counter()
+        rec = sim.run(m, inputs={"a": sig.a, "d": sig.d})
+        t2 = time.perf_counter()
+        if done < 0:
+            done = _schedule_done(sim.state(names.scheduler)["events"])
+        e = rec[pes]
+        rms_d.update(sig.d)
+        rms_e.update(e)
+        peaks.update(k, sig.d, e, done)
+        if evaluator is not None:
+            evaluator.update(sig.a, sig.d, e, done_at=done)
+        for key, val in rec.items():
+            if built.graph.blocks[key].decimation > 1:
+                kept.setdefault(key, []).append(val)
+        t3 = time.perf_counter()
+        timings["signal"] += t1 - t0
+        timings["simulation"] += t2 - t1
+        timings["evaluation"] += t3 - t2
+        k += m
+        if report:
+            report(k, n)
+    if report:
+        sys.stderr.write("\n")
     events = sim.state(names.scheduler)["events"]
     res = ExperimentResult(
         config=config,
         built=built,
-        signals=sig,
-        records=records,
+        records={key: np.concatenate(v) for key, v in kept.items()},
         events=events,
         theta_s=[sim.state(names.identifier(i))["theta"] for i in range(n_reg)],
         theta_q=[sim.state(names.controller(i))["theta"] for i in range(n_reg)],
+        trace={"without": rms_d.values(), "with": rms_e.values()},
+        timings=timings,
     )
-    done = int(events[:, 1].max()) if np.all(events[:, 1] >= 0) else -1
     res.metrics = {
         "name": spec.name,
         "drive": config.source,
         "fs": spec.fs,
         "samples": n,
-        "samples_per_second": rate,
-        "compile_seconds": compile_s,
+        "samples_per_second": n / max(timings["simulation"], 1e-12),
         "schedule": {"done_at": done, "events": events.tolist()},
     }
-    if evaluate:
-        _evaluate(res, done)
+    if evaluator is not None:
+        start = evaluation.evaluation_window(n, done, config.evaluation).start
+        res.metrics["pes_peak"] = peaks.result(start)
+    if evaluator is not None:
+        phase("evaluation")
+        t0 = time.perf_counter()
+        _evaluate(res, evaluator, done)
+        timings["evaluation"] += time.perf_counter() - t0
+    for key, v in timings.items():
+        res.metrics[f"{key}_seconds"] = v
+    res.metrics["figure_seconds"] = 0.0  # the command line times its figures
     return res
 
 
-def _evaluate(res: ExperimentResult, done: int) -> None:
+class _WindowPeaks:
+    """max |d| and max |e| from the schedule's end and from the fallback window start (the
+    two places the evaluation window can start, see :func:`~freqsep.library.evaluation.
+    evaluation_window`)."""
+
+    def __init__(self, fallback: int) -> None:
+        self.fallback = fallback
+        self.peaks: dict[int, list[float]] = {}
+
+    def update(self, k0: int, d: np.ndarray, e: np.ndarray, done: int) -> None:
+        for start in {self.fallback, done} - {-1}:
+            i = max(start - k0, 0)
+            if i < d.size:
+                p = self.peaks.setdefault(start, [0.0, 0.0])
+                p[0] = max(p[0], float(np.max(np.abs(d[i:]))))
+                p[1] = max(p[1], float(np.max(np.abs(e[i:]))))
+
+    def result(self, start: int) -> dict[str, float]:
+        without, with_ = self.peaks.get(start, [float("nan"), float("nan")])
+        return {"without": without, "with": with_}
+
+
+def _schedule_done(events: np.ndarray) -> int:
+    return int(events[:, 1].max()) if np.all(events[:, 1] >= 0) else -1
+
+
+def _evaluate(res: ExperimentResult, evaluator, done: int) -> None:
     spec = res.config.spec
     built = res.built
-    acts = spec.actuator_names
-    ev = evaluation.evaluate_run(
-        a=res.signals.a,
-        d=res.signals.d,
-        e=res.pes,
-        fs=spec.fs,
-        bank=built.filters,
-        bands=built.edges_hz,
-        region_actuator=built.region_actuator,
-        actuators=[lti.as_model(spec.actuators[a_], fs=spec.fs) for a_ in acts],
-        n_taps=spec.regions[0].n_q,
+    ev = evaluator.result(
         done_at=done,
         region_models=[
             built.identifier(i).model_ba(res.theta_s[i]) for i in range(len(spec.regions))
         ],
         controller_taps=res.theta_q,
-        settings=res.config.evaluation,
     )
+    res.spectra = {"f": ev.spectra[0], "without": ev.spectra[1], "with": ev.spectra[2]}
     res.window = ev.window
     res.optimum_taps = ev.structure.weights
     regions = []

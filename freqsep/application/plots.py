@@ -13,6 +13,7 @@ from matplotlib.figure import Figure
 from scipy import signal
 
 from ..library.filterbank import plot_bank
+from .experiment import TRACE_BLOCK
 
 COLORS = {"true": "tab:blue", "est": "tab:red", "opt": "tab:blue", "ideal": "0.5"}
 
@@ -88,15 +89,20 @@ def controllers_figure(res) -> Figure:
             curves.append((poly(z, res.optimum_taps[i]), COLORS["opt"], "-", "optimum W_i*"))
         curves.append((w, COLORS["est"], "-", f"adaptive W_{i}"))
         for h, c, ls, lab in curves:
-            ax[0, i].plot(f, 20 * np.log10(np.abs(h)), color=c, ls=ls, lw=1.1, label=lab)
+            with np.errstate(divide="ignore"):
+                db = 20 * np.log10(np.abs(h))
+            ax[0, i].plot(f, db, color=c, ls=ls, lw=1.1, label=lab)
             ax[1, i].plot(f, np.degrees(np.angle(h)), color=c, ls=ls, lw=1.0)
         for row in (0, 1):
             _shade(ax[row, i], lo, hi)
             ax[row, i].grid(alpha=0.3)
             ax[row, i].set_xlim(max(lo - (hi - lo), 0), min(hi + (hi - lo), spec.fs / 2))
         inband = (f >= lo) & (f <= hi)
-        mags = 20 * np.log10(np.abs(np.concatenate([c[0][inband] for c in curves[1:]] or [w])))
-        ax[0, i].set_ylim(mags.min() - 15, mags.max() + 15)
+        with np.errstate(divide="ignore"):
+            mags = 20 * np.log10(np.abs(np.concatenate([c[0][inband] for c in curves[1:]])))
+        mags = mags[np.isfinite(mags)]  # a W_i still at zero (schedule not reached) has none
+        if mags.size:
+            ax[0, i].set_ylim(mags.min() - 15, mags.max() + 15)
         ax[0, i].set_title(f"region {i} ({r.actuator})")
         ax[0, i].set_ylabel("dB")
         ax[1, i].set_ylabel("deg")
@@ -108,16 +114,14 @@ def controllers_figure(res) -> Figure:
 
 def spectra_figure(res) -> Figure:
     """PES power spectral density without and with feed-forward (evaluation window)."""
-    spec = res.config.spec
-    win = res.window if res.window.stop else slice(int(0.75 * spec.samples), spec.samples)
     fig = Figure(figsize=(8, 4.5), layout="constrained")
     ax = fig.subplots()
-    for x, lab, c in (
-        (res.signals.d[win], "without feed-forward", "tab:blue"),
-        (res.pes[win], "with FREQ_SEPA", "tab:red"),
+    f = res.spectra["f"]
+    for key, lab, c in (
+        ("without", "without feed-forward", "tab:blue"),
+        ("with", "with FREQ_SEPA", "tab:red"),
     ):
-        f, p = signal.welch(x, fs=spec.fs, nperseg=min(8192, x.size))
-        ax.semilogx(f[1:], 10 * np.log10(p[1:]), color=c, lw=1.0, label=lab)
+        ax.semilogx(f[1:], 10 * np.log10(res.spectra[key][1:]), color=c, lw=1.0, label=lab)
     for lo, _ in res.built.edges_hz[1:]:
         ax.axvline(lo, color="0.6", lw=0.8, ls=":")
     att = res.metrics.get("attenuation_db", {}).get("total")
@@ -130,16 +134,16 @@ def spectra_figure(res) -> Figure:
     return fig
 
 
-def trace_figure(res, block: int = 2000) -> Figure:
+def trace_figure(res) -> Figure:
     """PES RMS over blocks of samples, with the region switches marked."""
     spec = res.config.spec
-    n = (spec.samples // block) * block
-    t = (np.arange(n // block) + 0.5) * block / spec.fs
-    rms = lambda x: np.sqrt(np.mean(x[:n].reshape(-1, block) ** 2, axis=1))  # noqa: E731
+    block = TRACE_BLOCK
+    rms_d, rms_e = res.trace["without"], res.trace["with"]
+    t = (np.arange(rms_d.size) + 0.5) * block / spec.fs
     fig = Figure(figsize=(9, 4.2), layout="constrained")
     ax = fig.subplots()
-    ax.plot(t, rms(res.signals.d), color="tab:blue", lw=0.9, label="without feed-forward")
-    ax.plot(t, rms(res.pes), color="tab:red", lw=0.9, label="with FREQ_SEPA")
+    ax.plot(t, rms_d, color="tab:blue", lw=0.9, label="without feed-forward")
+    ax.plot(t, rms_e, color="tab:red", lw=0.9, label="with FREQ_SEPA")
     n_reg = len(spec.regions)
     for i, (start, stop) in enumerate(res.events):
         if start >= 0:

@@ -299,9 +299,17 @@ class DiscreteStateSpace(DiscreteLTI):
             def resp(f, base=base, k=float(k)):
                 return k * base(f)
 
-        return DiscreteStateSpace(
+        out = DiscreteStateSpace(
             self.A, self.B, k * self.C, k * self.D, self.fs, self.block_sizes, resp
         )
+        if self._parts is not None:  # keep the factors, so that the fast forms still apply
+            kind, parts = self._parts
+            if kind == "series":
+                parts = (*parts[:-1], _scaled(parts[-1], k))
+            else:
+                parts = tuple(_scaled(m, k) for m in parts)
+            out._parts = (kind, parts)
+        return out
 
     def select(self, outputs: Any = None, inputs: Any = None) -> DiscreteStateSpace:
         """Sub-system with the given output rows and input columns (index, list or slice)."""
@@ -473,3 +481,14 @@ class DiscreteStateSpace(DiscreteLTI):
             return DiscreteTF([self.D[0, 0]], [1.0], self.fs)
         b, a = scipy.signal.ss2tf(self.A, self.B, self.C, self.D)
         return DiscreteTF(b[0], a, self.fs)
+
+
+def _scaled(m: DiscreteLTI, k: float) -> DiscreteLTI:
+    """``k * m`` in the form of ``m``."""
+    if isinstance(m, DiscreteTF):
+        return DiscreteTF(k * m.num, m.den, m.fs)
+    if isinstance(m, DiscreteSOS):
+        sos = m.sos.copy()
+        sos[0, :3] *= k
+        return DiscreteSOS(sos, m.fs)
+    return m.to_ss().scaled(k)

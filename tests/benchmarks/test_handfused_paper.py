@@ -10,6 +10,7 @@ import pytest
 from scipy import signal
 
 from freqsep.benchmarks.handfused_paper import PaperLoopConfig, run_paper_loop
+from freqsep.library.filterbank import cosine_modulated_bank
 
 FS = 41760.0
 MODELS = (
@@ -33,21 +34,6 @@ def _models() -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
 
 def _bank(n_bands: int = 4, n_taps: int = 65) -> np.ndarray:
-    try:
-        from freqsep.library.filterbank import cosine_modulated_bank
-    except ImportError:  # pragma: no cover - stand-in while the bank module is missing
-        n = np.arange(n_taps)
-        p = signal.firwin(n_taps, 1.0 / (2 * n_bands), window=("kaiser", 10.0))
-        return np.array(
-            [
-                2
-                * p
-                * np.cos(
-                    np.pi / n_bands * (k + 0.5) * (n - (n_taps - 1) / 2) + (-1) ** k * np.pi / 4
-                )
-                for k in range(n_bands)
-            ]
-        )
     return np.asarray(cosine_modulated_bank(n_bands, n_taps), dtype=np.float64)
 
 

@@ -92,6 +92,28 @@ def test_firbank_single_band(run_block, vector):
     np.testing.assert_allclose(out, lfilter(h[0], [1.0], u), rtol=1e-13, atol=1e-14)
 
 
+@pytest.mark.parametrize("vector", [False, True])
+def test_firbank_select_filters_the_selected_band_exactly(run_block, bank, vector):
+    """``select``: index -> band row (-1: none). Output m is lfilter(bank[m], u) at the samples
+    where the index selects row m and 0 elsewhere; the delay line runs all the time, so a band
+    selected late is exact from its first sample (no start-up transient)."""
+    u = _x(N, 5)
+    rows = [2, -1, 0, 3]  # index 1 selects nothing; row 1 is never selected
+    idx = np.repeat([0, 1, 2, 3, 0, 7, -1, 2], N // 8).astype(float)  # 7, -1: outside
+    blk = blocks.FIRBank(bank, vector=vector, select=rows)
+    assert blk.input("select").feedthrough and blk.input("in").feedthrough
+    y = run_block(blk, {"in": u, "select": idx}, N)
+    out = y["out"] if vector else np.column_stack([y[f"out{m}"] for m in range(4)])
+    ref = np.zeros((N, 4))
+    for k, i in enumerate(idx.astype(int)):
+        if 0 <= i < len(rows) and rows[i] >= 0:
+            ref[k, rows[i]] = 1.0
+    for m in range(4):
+        want = np.where(ref[:, m] == 1.0, lfilter(bank[m], [1.0], u), 0.0)
+        np.testing.assert_allclose(out[:, m], want, rtol=1e-12, atol=1e-12, err_msg=f"band {m}")
+    assert np.all(out[:, 1] == 0.0) and np.any(out[:, 2] != 0.0)
+
+
 # -- contract --------------------------------------------------------------------------------
 
 # 4-band banks: the same graph structures (one Numba compilation each) as the tests above

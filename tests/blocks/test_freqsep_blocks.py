@@ -214,3 +214,158 @@ def test_block_parameter_errors_name_block_and_parameter():
         blocks.RegionScheduler([0, 1], [1.0])
     with pytest.raises(ValueError, match="NLMSIdentifier: parameter 'mu'"):
         blocks.NLMSIdentifier(mu=3.0)
+
+
+# -- FxRLSController with delay > 0 -------------------------------------------------------------
+
+
+def test_fxrls_with_delay_takes_phi_from_x_delayed_by_d_closed_form_first_step(run_block):
+    # open loop, one enabled sample k0: theta(k0 + 1) = -p0 phi e(k0) / (lam + p0 phi'phi) with
+    # phi = [x(k0 - D), ..., x(k0 - D - nQ + 1)] (the docstring's phi_Q), from theta = 0
+    n, D, n_q, p0, lam, k0 = 200, 4, 3, 50.0, 0.99, 120
+    rng = np.random.default_rng(10)
+    a, x, e = rng.standard_normal((3, n))
+    enable = (np.arange(n) == k0).astype(float)
+    out = run_block(
+        blocks.FxRLSController(n_q, lam=lam, p0=p0, delay=D),
+        {"a": a, "x": x, "e": e, "enable": enable},
+        n,
+    )
+    phi = x[k0 - D - np.arange(n_q)]
+    step = -p0 * phi * e[k0] / (lam + p0 * phi @ phi)
+    assert np.all(out["theta"][: k0 + 1] == 0.0)
+    np.testing.assert_allclose(out["theta"][k0 + 1], step, rtol=1e-12, atol=1e-15)
+    assert np.all(out["theta"][k0 + 1 :] == out["theta"][k0 + 1])  # holds when disabled
+    np.testing.assert_allclose(out["u"][k0 + 1 :], signal.lfilter(step, [1.0], a)[k0 + 1 :])
+
+
+@pytest.mark.parametrize("D", [1, 3])
+def test_fxrls_with_delay_converges_to_the_least_squares_optimum(D):
+    """The error reaches the controller D samples late (as the subband PES does through the
+    bank), ``delay = D`` lines phi_Q up with it; secondary path R = z^-2 (pure delay), a known
+    FIR target: RLS converges to the LS solution of min || d + sum_j w_j (R a)(k - j) ||."""
+    rng = np.random.default_rng(11)
+    n, n_q = 30_000, 3
+    a = signal.lfilter([1.0], [1.0, -0.6], rng.standard_normal(n))
+    plant = [0.0, 0.0, 1.0]
+    w_true = np.array([-0.8, 0.3, 0.1])
+    d = -signal.lfilter(plant, [1.0], signal.lfilter(w_true, [1.0], a))
+    d = d + 1e-3 * rng.standard_normal(n)
+    g = graphs.Graph(fs=FS)
+    g.add("a", blocks.ArraySource(a))
+    g.add("d", blocks.ArraySource(d))
+    g.add("en", blocks.Constant(1.0))
+    g.add("W", blocks.FxRLSController(n_q, lam=1.0, p0=1e3, trace_max=1e9, delay=D))
+    g.add("R", blocks.FIR(plant))
+    g.add("Rx", blocks.FIR(plant))
+    g.add("e", blocks.Sum("++"))
+    g.add("late", blocks.Delay(D))
+    g.connect("a", "W.a")
+    g.chain("a", "Rx", "W.x")
+    g.chain("W.u", "R", "e.in1")
+    g.connect("d", "e.in0")
+    g.chain("e", "late", "W.e")
+    g.connect("en", "W.enable")
+    for src, name in (("e", "pe"), ("W.theta", "th")):
+        g.add(name, blocks.Probe())
+        g.connect(src, name)
+    rec = g.compile().run(n)
+    x = signal.lfilter(plant, [1.0], a)
+    X = np.column_stack([np.r_[np.zeros(j), x[: n - j]] for j in range(n_q)])
+    w_ls = np.linalg.lstsq(X, -d, rcond=None)[0]
+    np.testing.assert_allclose(rec["th"][-1], w_ls, atol=2e-3)
+    np.testing.assert_allclose(rec["th"][-1], w_true, atol=5e-3)
+    assert np.mean(rec["pe"][-5000:] ** 2) < 1e-3 * np.mean(d[-5000:] ** 2) + 1e-5
+
+
+# -- the identifier's disturbance term M in a subband ------------------------------------------
+
+
+def test_subband_identifier_recovers_the_disturbance_term_that_carries_half_the_band():
+    """Subband scenario with an exact ARX relation in every band: e = (B u + C a) / A, so
+    A e_i = B u_i + C a_i for the band signals of any LTI bank. In band 1 the disturbance term
+    C a carries about half of the in-band PES power (computed below); theta_M must be C, and an
+    identifier without the past-a terms (n_m = 1) leaves a large error."""
+    from freqsep.library.filterbank import cosine_modulated_bank
+
+    rng = np.random.default_rng(12)
+    n = 20_000
+    A = [1.0, -0.6, 0.2]
+    B = [0.0, 0.5, -0.3]
+    C = [0.4, -0.35]  # the true M coefficients (n_m = 2)
+    u = rng.standard_normal(n)
+    a = 1.5 * signal.lfilter([1.0], [1.0, 0.3], rng.standard_normal(n))
+    e_u, e_a = signal.lfilter(B, A, u), signal.lfilter(C, A, a)
+    e = e_u + e_a
+    H = cosine_modulated_bank(4, 33)[1]
+    share = np.var(signal.lfilter(H, [1.0], e_a)) / np.var(signal.lfilter(H, [1.0], e))
+    assert 0.3 < share < 0.7  # the M part is a known, large share of the in-band PES
+
+    g = graphs.Graph(fs=FS)
+    for name, x in (("e", e), ("u", u), ("a", a)):
+        g.add(name, blocks.ArraySource(x))
+        g.add(f"H{name}", blocks.FIR(H))
+        g.connect(name, f"H{name}")
+    g.add("on", blocks.Constant(1.0))
+    kw = {"lam": 1.0, "p0": 1e6, "trace_max": 1e12}
+    g.add("id", blocks.SubbandIdentifier(2, 2, 2, **kw))
+    g.add("id1", blocks.SubbandIdentifier(2, 2, 1, **kw))  # without the a(k-1) term
+    for ident in ("id", "id1"):
+        for p in ("e", "u", "a"):
+            g.connect(f"H{p}", f"{ident}.{p}")
+        g.connect("on", f"{ident}.enable")
+        for port in ("theta", "error"):
+            g.add(f"{ident}_{port}", blocks.Probe())
+            g.connect(f"{ident}.{port}", f"{ident}_{port}")
+    rec = g.compile().run(n)
+    e_i = signal.lfilter(H, [1.0], e)
+    tail = slice(n - 5000, n)
+    power = np.mean(e_i[tail] ** 2)
+    theta = rec["id_theta"][-1]
+    np.testing.assert_allclose(theta[4:], C, atol=1e-6)  # theta_M
+    np.testing.assert_allclose(theta[:4], [0.6, -0.2, 0.5, -0.3], atol=1e-6)
+    assert np.mean(rec["id_error"][tail] ** 2) < 1e-10 * power
+    # the same model with theta_M zeroed predicts only the A and B parts: the error is the
+    # in-band C a_i, a large share of the band's power
+    th0 = theta.copy()
+    th0[4:] = 0.0
+    e_l = [np.r_[np.zeros(j), e_i[:-j]] for j in (1, 2)]
+    u_i = signal.lfilter(H, [1.0], u)
+    u_l = [np.r_[np.zeros(j), u_i[:-j]] for j in (1, 2)]
+    pred = th0[0] * e_l[0] + th0[1] * e_l[1] + th0[2] * u_l[0] + th0[3] * u_l[1]
+    assert np.mean((e_i - pred)[tail] ** 2) > 0.1 * power
+    # n_m = 1 (only a(k)): a clear residual error (measured 1.6 % of the band power)
+    assert np.mean(rec["id1_error"][tail] ** 2) > 5e-3 * power
+
+
+@pytest.mark.parametrize("lam", [0.97, 1.0])
+def test_subband_identifier_is_the_exponentially_weighted_least_squares_solution(run_block, lam):
+    """RLS from theta = 0, P = p0 I: theta(k) = argmin sum_{j<k} lam^(k-1-j) (e(j) -
+    phi(j)' theta)^2 + lam^k ||theta||^2 / p0 (closed form below), with the docstring's
+    regressor phi(k) = [e(k-1), e(k-2), u(k-1), u(k-2), a(k), a(k-1)]. The data's ARX
+    parameters change halfway, so the forgetting factor changes the answer."""
+    rng = np.random.default_rng(13)
+    n, p0 = 600, 10.0
+    u, a = rng.standard_normal((2, n))
+    half = n // 2
+    e = np.zeros(n)
+    up, ap = np.r_[0.0, 0.0, u], np.r_[0.0, a]  # zero before sample 0
+    for k in range(n):
+        th = [0.5, -0.2, 0.8, 0.1, 0.3, -0.4] if k < half else [-0.3, 0.1, -0.5, 0.6, 0.9, 0.2]
+        e1, e2 = (e[k - 1] if k >= 1 else 0.0), (e[k - 2] if k >= 2 else 0.0)
+        phi = [e1, e2, up[k + 1], up[k], ap[k + 1], ap[k]]
+        e[k] = np.dot(th, phi) + 0.3 * rng.standard_normal()
+    out = run_block(
+        blocks.SubbandIdentifier(2, 2, 2, lam=lam, p0=p0, trace_max=None),
+        {"e": e, "u": u, "a": a, "enable": np.ones(n)},
+        n,
+    )
+    lag = lambda x, j: np.r_[np.zeros(j), x[: n - j]]  # noqa: E731
+    Phi = np.column_stack([lag(e, 1), lag(e, 2), lag(u, 1), lag(u, 2), a, lag(a, 1)])
+    k = n - 1  # the theta output at sample k is theta after the updates of samples 0 .. k-1
+    wts = lam ** (k - 1 - np.arange(k))
+    G = (Phi[:k].T * wts) @ Phi[:k] + lam**k * np.eye(6) / p0
+    theta = np.linalg.solve(G, (Phi[:k].T * wts) @ e[:k])
+    np.testing.assert_allclose(out["theta"][k], theta, rtol=1e-8, atol=1e-10)
+    if lam < 1.0:  # forgetting: near the second half's parameters
+        np.testing.assert_allclose(theta, [-0.3, 0.1, -0.5, 0.6, 0.9, 0.2], atol=0.15)

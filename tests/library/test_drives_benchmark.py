@@ -23,8 +23,6 @@ from freqsep.library.drives import atsumi_data as data
 JSON = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "atsumi"
 JSON = JSON / "atsumi_benchmark.json"
 
-# issue "Done when": manual Figure 8 values, % of the track pitch 5.2697e-8 m
-THREE_SIGMA = [13.513, 13.178, 14.082, 13.174, 12.808, 13.665, 13.885, 13.588, 14.544]
 TS = 1.0 / 50400.0
 TSC = TS / 20
 
@@ -126,12 +124,18 @@ def test_lifted_plant_equals_python_control(case, actuator):
     np.testing.assert_allclose(got, ref, rtol=1e-8)
 
 
-def test_nominal_margins_match_the_issue():
+def test_nominal_margins_match_the_reference_check(bench_json):
+    # the JSON's margins of the nominal loop, computed there from the benchmark's matrices by
+    # an independent script (not freqsep); the issue's targets 2897.8 Hz / 55.6 deg / 5.92 dB
+    # at 12.09 kHz are these, rounded
+    ref = bench_json["sanity_check_computed"]["nominal_case2"]
     rep = report.loop_report(drives.benchmark(2))["loop"]
-    assert rep["first_gain_crossover_Hz"] == pytest.approx(2897.8, rel=0.01)
-    assert rep["phase_margin_deg"] == pytest.approx(55.6, rel=0.01)
-    assert rep["peak_S_dB"] == pytest.approx(5.92, rel=0.01)
-    assert rep["peak_S_f_Hz"] == pytest.approx(12_090.0, rel=0.01)
+    assert rep["first_gain_crossover_Hz"] == pytest.approx(ref["first_gain_crossover_Hz"], rel=1e-6)
+    assert rep["phase_margin_deg"] == pytest.approx(
+        ref["phase_margin_deg_at_first_crossover"], rel=1e-6
+    )
+    assert rep["peak_S_dB"] == pytest.approx(ref["peak_S_dB"], rel=1e-6)
+    assert rep["peak_S_f_Hz"] == pytest.approx(ref["peak_S_f_Hz"], rel=1e-6)
     assert rep["stable"]
 
 
@@ -176,18 +180,25 @@ def test_closed_loop_poles_agree_with_python_control_feedback():
 # ---------------------------------------------------------------------- 3-sigma per case
 
 
-def test_three_sigma_per_case_matches_the_benchmark():
-    """1 s of yc after 0.1 s, all nine cases (about 7 s on 2 cores)."""
+def test_three_sigma_per_case_matches_the_benchmark(bench_json):
+    """1 s of yc after 0.1 s, all nine cases (about 7 s on 2 cores). References: the manual's
+    Figures 8 (3 sigma of yc, % of the track pitch) and 5 (max |ycp|), read off the PDF to about
+    +-0.002 (the benchmark JSON's reported_performance)."""
+    perf = bench_json["reported_performance"]
+    three_sigma = perf["three_sigma_yc_percent_track_pitch"]["values_case1_to_9"]
+    max_ycp = perf["max_abs_ycp_nm"]["values_case1_to_9"]
     ts_only = []
-    for case, ref in zip(atsumi.CASES, THREE_SIGMA, strict=True):
+    for case, ref, ycp in zip(atsumi.CASES, three_sigma, max_ycp, strict=True):
         res = drives.simulate_baseline(case)
         assert res.yc.size == 1_008_000
         got = res.three_sigma_percent
         assert got == pytest.approx(ref, rel=0.10)  # the issue's criterion
         assert got == pytest.approx(ref, rel=1e-3)  # the reproduction is exact (plot accuracy)
-        assert res.max_abs_ycp_nm == pytest.approx(data.REPORTED_MAX_ABS_YCP_NM[case - 1], rel=1e-3)
+        assert res.max_abs_ycp_nm == pytest.approx(ycp, rel=1e-3)
+        assert data.REPORTED_MAX_ABS_YCP_NM[case - 1] == ycp  # the transcription
         ts_only.append(res.three_sigma_percent_at_ts / got)
-    # sampling yc at Ts only overestimates it by 8-14 % (documented in atsumi.py)
+    # sampling yc at Ts only overestimates it by 8-14 %: measured on this code (documented in
+    # atsumi.py); no independent source gives this ratio
     assert 1.07 < min(ts_only) and max(ts_only) < 1.15
 
 
@@ -318,6 +329,8 @@ def test_vibration_path_differs_from_actuator_path():
     drv = drives.benchmark(2)
     f = np.linspace(1000, 8000, 300)
     ratio_db = 20 * np.log10(np.abs(drv.freqresp("P", f) / drv.freqresp("R:vcm", f)))
+    # a design property of the built-in vibration path (no independent source gives a number):
+    # P/R varies by more than 20 dB over 1-8 kHz, so R is no stand-in for P
     assert ratio_db.max() - ratio_db.min() > 20.0
 
 
@@ -331,6 +344,8 @@ def test_default_vibration_dominates_pes_in_band():
     _, p_v = sg.welch(vib_pes, atsumi.FS, nperseg=4096)
     band = (f >= 500) & (f <= 10_000)
     ratio_db = 10 * np.log10(p_v[band].sum() / p_n[band].sum())
+    # the default vibration's design goal (no independent source): it dominates the
+    # benchmark's own PES noise in 0.5-10 kHz by more than 6 dB
     assert ratio_db > 6.0
     assert np.std(seq["vib"]) == pytest.approx(drives.vibration.DEFAULT_VIB_RMS, rel=1e-9)
 

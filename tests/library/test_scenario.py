@@ -89,7 +89,9 @@ def test_peaks_are_where_requested_with_equal_power() -> None:
         # within half the -3 dB bandwidth f0 / Q (Welch estimates scatter by a few bins)
         assert f[near][np.argmax(pxx[near])] == pytest.approx(f0, abs=0.5 * f0 / 20.0)
         powers.append(np.sum(pxx[near]))
-    assert max(powers) / min(powers) < 1.3  # equal power up to skirt overlap
+    # equal power up to skirt overlap; 1.3 is a tolerance chosen on this code (no independent
+    # figure exists for the overlap of the Welch estimates)
+    assert max(powers) / min(powers) < 1.3
     np.testing.assert_array_equal(s.n, 0.0)
 
 
@@ -161,8 +163,10 @@ def test_structure_bound_reproduces_notes(notes_case) -> None:
     s, actuators = notes_case
     cm = cosine_modulated_bank(4, 65)
     red, change = _structure(s, actuators, cm, 4)
-    assert abs(red - 5.35) < TOL_DB, red
-    # band power change (negative = less power): bands 0-1 cancelled, bands 2-3 slightly worse
+    assert abs(red - 5.35) < TOL_DB, red  # NOTES: 5.3-5.4 dB (Creusere-Mitra bank, 3 seeds)
+    # band power change (negative = less power): bands 0-1 cancelled, bands 2-3 slightly worse.
+    # The NOTES give per-band figures only for the Kaiser bank; no independent source has them
+    # for the Creusere-Mitra bank, so the Kaiser figures are used for it too (holds to 0.5 dB)
     np.testing.assert_allclose(change, [-5.6, -5.4, 0.3, 1.5], atol=TOL_DB)
     red_k, change_k = _structure(s, actuators, _kaiser_bank(), 4)
     assert abs(red_k - 5.5) < TOL_DB, red_k
@@ -188,5 +192,7 @@ def test_independent_sources_do_not_match_notes() -> None:
     sc = VibrationScenario(shared_source=False)
     s = make_signals(sc, m["TF_vib2pes"], m["TF_vib2acc"], 2**16, FS, seed=0)
     red, change = _structure(s, [m["VCM"], m["MA"]], cosine_modulated_bank(4, 65), 4)
+    # no independent source: this construction's 4.4-4.5 dB were measured on this code (module
+    # docstring of library.scenario); the test only asks for "clearly below the NOTES' 5.3-5.4"
     assert red < 5.35 - 0.7, red
     assert change[2] < 0.0  # band 2 improves, unlike the NOTES' +0.3 dB

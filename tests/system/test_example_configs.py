@@ -22,5 +22,5 @@ def test_example_config_runs(model_mat, name, n_regions, actuators):
     assert len(m["regions"]) == n_regions
     assert {r["actuator"] for r in m["regions"]} == actuators
     assert m["schedule"]["done_at"] > 0
-    assert np.all(np.isfinite(res.pes))
+    assert np.isfinite(res.metrics["pes_peak"]["with"])
     assert 0.5 <= m["attenuation_db"]["total"] <= m["bounds_db"]["structure"] + 0.3

@@ -57,11 +57,11 @@ def test_metrics_have_the_documented_schema(seed0):
 @pytest.mark.parametrize("seed", [1, 2, 3, 4])
 def test_no_divergence_over_more_than_two_million_samples(model_mat, seed):
     res = paper(model_mat, seed)
-    e, d = res.pes, res.signals.d
-    assert np.all(np.isfinite(e))
     done = res.metrics["schedule"]["done_at"]
     assert done > 0
-    assert np.max(np.abs(e[done:])) < 1.5 * np.max(np.abs(d[done:]))
+    assert res.metrics["schedule"]["evaluated_from"] == done
+    peak = res.metrics["pes_peak"]
+    assert np.isfinite(peak["with"]) and peak["with"] < 1.5 * peak["without"]
     assert res.metrics["attenuation_db"]["total"] >= 3.0
 
 
