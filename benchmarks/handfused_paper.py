@@ -88,6 +88,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from ..blocks.feedforward import MAX_POLE_RADIUS, schur_stable
+
 __all__ = ["PaperLoopConfig", "PaperLoopResult", "paper_loop_kernel", "run_paper_loop"]
 
 
@@ -189,6 +191,8 @@ def paper_loop_kernel(
     u_sub = np.zeros(n_b + 1)
     xl = error_delay + n_q
     x_hist = np.zeros(max(xl, n_a + 1))
+    model_s = np.zeros(theta_s.shape)  # per region: the last model with stable poles
+    schur_work = np.zeros(n_a + 1)
     uq_hist = np.zeros(n_b + 1)  # u_Qr(k-j), active region (mode 2)
     yh_hist = np.zeros(n_a + 1)  # (R_hat_r u_Qr)(k-j), active region (mode 2)
     f_s = np.eye(n_s) * p0_s
@@ -262,12 +266,16 @@ def paper_loop_kernel(
         for j in range(n_b, 0, -1):
             u_sub[j] = u_sub[j - 1]
         u_sub[0] = su
-        # ---- 7. filtered reference x_r = R_hat_r a_r with theta_S(k-1) (before step 6)
+        # ---- 7. filtered reference x_r = R_hat_r a_r with theta_S(k-1) (before step 6), or with
+        # region r's last model whose poles lie inside MAX_POLE_RADIUS if theta_S(k-1)'s do not
+        if schur_stable(theta_s[r], n_a, MAX_POLE_RADIUS, schur_work):
+            for j in range(n_s):
+                model_s[r, j] = theta_s[r, j]
         xk = 0.0
         for j in range(n_b):
-            xk += theta_s[r, n_a + j] * a_sub[r, j + 1]
+            xk += model_s[r, n_a + j] * a_sub[r, j + 1]
         for j in range(n_a):
-            xk += theta_s[r, j] * x_hist[j]
+            xk += model_s[r, j] * x_hist[j]
         for j in range(x_hist.size - 1, 0, -1):
             x_hist[j] = x_hist[j - 1]
         x_hist[0] = xk

@@ -5,6 +5,7 @@ from .base import Block, BlockError, Port, kernel
 from .excitation import Excitation
 from .feedforward import FilteredReference, FxRLSController
 from .fir import FIR, FIRBank
+from .fxnlms import FxNLMSController
 from .identification import NLMSIdentifier, SubbandIdentifier
 from .iir import IIR
 from .joint import (
@@ -14,10 +15,12 @@ from .joint import (
     JointFxRLSController,
 )
 from .probe import Probe
+from .recorded_excitation import RecordedExcitation
 from .rls import RLS
 from .routing import Delay, Demux, Mux, TappedDelay
 from .scheduling import RegionScheduler
 from .sources import ArraySource, Constant, Sine, WhiteNoise
+from .split_identifier import SplitRLSIdentifier
 from .statespace import StateSpace
 
 __all__ = [
@@ -51,4 +54,7 @@ __all__ = [
     "FIRReference",
     "JointFxRLSController",
     "FxRLSFollower",
+    "FxNLMSController",
+    "SplitRLSIdentifier",
+    "RecordedExcitation",
 ]

@@ -198,8 +198,12 @@ class Block:
 # -- parameter validation helpers (errors name the block and the parameter) -----------------
 
 
+def _kind(block: Any) -> str:
+    return block if isinstance(block, str) else type(block).__name__
+
+
 def fail(block: Any, name: str, expected: str, got: Any) -> BlockError:
-    kind = block if isinstance(block, str) else type(block).__name__
+    kind = _kind(block)
     text = repr(got)
     if len(text) > 80:
         text = text[:77] + "..."
@@ -246,5 +250,17 @@ def float_array(block: Any, name: str, value: Any, ndim: int | None = None) -> n
     if a.size == 0:
         raise fail(block, name, "a non-empty array", value)
     if not np.all(np.isfinite(a)):
-        raise fail(block, name, "finite (no NaN or Inf)", value)
+        raise BlockError(
+            f"{_kind(block)}: parameter '{name}' must be finite (no NaN or Inf); "
+            + non_finite_where(a, name)
+        )
     return np.require(a, requirements="C")
+
+
+def non_finite_where(a: np.ndarray, name: str) -> str:
+    """Where the first NaN or Inf of ``a`` is, without the array: ``"x[12] is nan (1 of 100)"``."""
+    bad = ~np.isfinite(a)
+    first = tuple(int(i) for i in np.argwhere(bad)[0]) if a.ndim else ()
+    index = ", ".join(str(i) for i in first)
+    where = f"{name}[{index}]" if a.ndim else name
+    return f"{where} is {float(a[first])} ({int(bad.sum())} non-finite of {a.size} values)"

@@ -9,6 +9,10 @@ from .base import Block, Port, fail, kernel, positive_float, whole
 from .lines import line_push, line_state
 from .rls import rls_step
 
+MAX_POLE_RADIUS = 0.9995
+"""Default bound on the pole radius of a model the filtered reference filters through (a pole
+at 0.9995 is a resonance of about fs * 1.6e-4 Hz bandwidth: 6.6 Hz at 41,760 Hz)."""
+
 
 @kernel
 def _xref_value(s, th):
@@ -24,13 +28,53 @@ def _xref_value(s, th):
 
 
 @kernel
+def schur_stable(th, n_a, radius, work):
+    """Whether every root of ``A(z) = 1 - sum_{j=1}^{n_a} th_j z^-j`` lies inside
+    ``|z| < radius`` (Schur-Cohn step-down on ``A(radius z)``: all reflection coefficients of
+    magnitude below 1). ``work`` holds ``n_a + 1`` values; a non-finite ``th`` is unstable."""
+    scale = 1.0
+    work[0] = 1.0
+    for j in range(1, n_a + 1):
+        scale /= radius
+        work[j] = -th[j - 1] * scale
+    m = n_a
+    while m > 0:
+        kk = work[m]
+        if not abs(kk) < 1.0:  # also False for NaN
+            return False
+        den = 1.0 - kk * kk
+        for j in range(1, m // 2 + 1):
+            i = m - j
+            if j < i:
+                aj = work[j]
+                ai = work[i]
+                work[j] = (aj - kk * ai) / den
+                work[i] = (ai - kk * aj) / den
+            else:
+                work[j] = work[j] / (1.0 + kk)
+        m -= 1
+    return True
+
+
+@kernel
 def _xref_output(k, p, s, theta):
-    return (_xref_value(s, theta),)
+    # the identifier's model if its poles lie inside radius p.radius, else the last one that did
+    # (no helper returning theta or s.model: compiled on its own, as debug mode calls it, Numba
+    # cannot return an array that came inside the record s)
+    if schur_stable(theta, s.n_a[0], p.radius[0], s.work):
+        return (_xref_value(s, theta),)
+    return (_xref_value(s, s.model),)
 
 
 @kernel
 def _xref_update(k, p, s, a, theta):
-    x = _xref_value(s, theta)
+    if schur_stable(theta, s.n_a[0], p.radius[0], s.work):
+        x = _xref_value(s, theta)
+        for j in range(s.model.shape[0]):
+            s.model[j] = theta[j]
+    else:
+        x = _xref_value(s, s.model)
+        s.rejected[0] += 1
     line_push(s.a_line, s.a_head, a)
     line_push(s.x_line, s.x_head, x)
 
@@ -43,6 +87,13 @@ class FilteredReference(Block):
     ``theta`` is the :class:`~freqsep.blocks.identification.SubbandIdentifier` output
     ``[theta_A, theta_B, theta_M]`` (its a-priori value theta(k-1)).
 
+    Stable by construction: a model whose A has a root at or outside ``|z| = max_pole_radius``
+    (:func:`schur_stable`) is never used; the block filters with the last model that passed
+    (initially theta = 0: x = 0) and counts the samples it rejected (state ``rejected``).
+    Rejecting the update, rather than reflecting the offending roots, keeps the model the
+    identifier actually fitted, and costs one Schur-Cohn test (about n_a^2 operations) per
+    sample.
+
     Ports: inputs ``a`` (a_i, no feedthrough), ``theta`` (width nA+nB+nM, feedthrough);
     output ``x``.
     """
@@ -50,10 +101,21 @@ class FilteredReference(Block):
     output_kernel = _xref_output
     update_kernel = _xref_update
 
-    def __init__(self, n_a: int = 5, n_b: int = 5, n_m: int = 6, *, fs=None) -> None:
+    def __init__(
+        self,
+        n_a: int = 5,
+        n_b: int = 5,
+        n_m: int = 6,
+        *,
+        max_pole_radius: float = MAX_POLE_RADIUS,
+        fs=None,
+    ) -> None:
         self.n_a = whole(self, "n_a", n_a, 1)
         self.n_b = whole(self, "n_b", n_b, 1)
         self.n_m = whole(self, "n_m", n_m, 1)
+        radius = positive_float(self, "max_pole_radius", max_pole_radius)
+        if radius > 1.0:
+            raise fail(self, "max_pole_radius", "in (0, 1]", max_pole_radius)
         al, ah = line_state(self.n_b)
         xl, xh = line_state(self.n_a)
         super().__init__(
@@ -69,7 +131,11 @@ class FilteredReference(Block):
                 "x_head": xh,
                 "n_a": np.array([self.n_a], dtype=np.int64),
                 "n_b": np.array([self.n_b], dtype=np.int64),
+                "model": np.zeros(self.n_a + self.n_b + self.n_m),
+                "work": np.zeros(self.n_a + 1),
+                "rejected": np.zeros(1, dtype=np.int64),
             },
+            params={"radius": np.array([radius])},
             fs=fs,
         )
 

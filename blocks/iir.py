@@ -6,6 +6,8 @@ Constructors: :meth:`IIR.from_tf`, :meth:`IIR.from_sos`, :meth:`IIR.from_zpk`,
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from .base import (
@@ -20,6 +22,30 @@ from .base import (
 )
 
 _DELAY_SECTION = np.array([0.0, 1.0, 0.0, 1.0, 0.0, 0.0])
+
+UNSTABLE_RADIUS = 1.0 + 1e-6
+"""Poles farther than this from the origin make :class:`IIR` warn (poles on the unit circle,
+integrators, are marginally stable and do not; the margin absorbs root-finding rounding)."""
+
+
+class UnstableFilterWarning(UserWarning):
+    """An :class:`IIR` whose denominator has a pole outside the unit circle."""
+
+
+def _warn_if_unstable(denominators: list[np.ndarray]) -> None:
+    radius = 0.0
+    for a in denominators:
+        a = np.trim_zeros(np.asarray(a, dtype=float), "b")
+        if a.size > 1:
+            radius = max(radius, float(np.max(np.abs(np.roots(a)))))
+    if radius > UNSTABLE_RADIUS:
+        warnings.warn(
+            f"IIR: unstable denominator: the largest pole radius is {radius:.6g} (> 1), so the "
+            "output grows without bound; check the coefficients (ascending powers of z^-1, "
+            "as scipy.signal.lfilter takes them)",
+            UnstableFilterWarning,
+            stacklevel=4,
+        )
 
 
 @kernel
@@ -168,6 +194,7 @@ class IIR(Block):
             self.b, self.a = b, a
         else:
             raise fail(self, "form", "'cascade', 'parallel' or 'direct'", form)
+        _warn_if_unstable([a] if form == "direct" else [row[3:] for row in params["sos"]])
         self.output_kernel = kernels[0] if ft else kernels[1]
         self.update_kernel = kernels[2]
         super().__init__(

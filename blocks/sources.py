@@ -7,7 +7,28 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Block, BlockError, Port, fail, finite_float, float_array, kernel, whole
+from .base import (
+    Block,
+    BlockError,
+    Port,
+    fail,
+    finite_float,
+    float_array,
+    kernel,
+    non_finite_where,
+    whole,
+)
+
+
+def _finite_samples(label: str, name: str, a: np.ndarray, k0: int) -> None:
+    """Raise naming the sample (``k0`` + row) and the port of the first NaN or Inf of ``a``."""
+    if a.size and not np.all(np.isfinite(a)):
+        row = int(np.argwhere(~np.isfinite(a))[0][0])
+        column = "" if a.ndim == 1 else f", element {int(np.argwhere(~np.isfinite(a))[0][1])}"
+        raise BlockError(
+            f"ArraySource: {label} holds NaN or Inf at sample {k0 + row}{column} of output 'out' "
+            f"({non_finite_where(a, name)}); sources must be finite"
+        )
 
 
 @kernel
@@ -36,6 +57,12 @@ class ArraySource(Block):
             w = whole(self, "width", 1 if width is None else width, 1)
             data = np.zeros((0,) if w == 1 else (0, w))
         else:
+            try:
+                raw = np.asarray(x, dtype=np.float64)
+            except (TypeError, ValueError):
+                raw = None  # float_array says what is wrong
+            if raw is not None:
+                _finite_samples("parameter 'x'", "x", raw, 0)
             data = float_array(self, "x", x)
             if data.ndim > 2:
                 raise fail(self, "x", "a 1-D (n,) or 2-D (n, width) array", data.shape)
@@ -48,7 +75,10 @@ class ArraySource(Block):
             fs=fs,
         )
 
-    def _check(self, data: np.ndarray) -> np.ndarray:
+    def _check(self, data: np.ndarray, k0: int = 0) -> np.ndarray:
+        if np.size(data):
+            chunk = np.asarray(data, dtype=np.float64)
+            _finite_samples("the streamed data", "data", chunk, k0)
         a = float_array(self, "inputs", data) if np.size(data) else np.asarray(data, float)
         w = self.outputs[0].width
         if (w == 1 and a.ndim != 1) or (w > 1 and (a.ndim != 2 or a.shape[1] != w)):
@@ -57,7 +87,7 @@ class ArraySource(Block):
         return np.ascontiguousarray(a)
 
     def feed(self, data, k0, params, state) -> None:
-        params["data"] = self._check(data)
+        params["data"] = self._check(data, k0)
         params["start"] = np.array([k0], dtype=np.int64)
 
     def prepare(self, n, k0, params, state, runtime) -> None:

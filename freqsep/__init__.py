@@ -5,6 +5,15 @@
 """
 
 import os as _os
+import sys as _sys
+
+# One BLAS thread unless the user says otherwise: freqsep's numerical work outside the compiled
+# loop is on tall, skinny matrices (chunked QR of the bounds), where BLAS threads only contend
+# with the simulation and with other processes (measured: evaluation 5.8 s with two OpenBLAS
+# threads on a loaded 2-core machine, 1.3 s with one). Only effective if NumPy is not imported yet.
+if "numpy" not in _sys.modules:
+    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        _os.environ.setdefault(_var, "1")
 
 
 def _cache_module():
@@ -45,4 +54,20 @@ graphs.cache = _cache_module()  # the import above found it loaded, so did not b
 
 __version__ = "0.1.0"
 
-__all__ = ["blocks", "graphs", "__version__"]
+_API = ("run", "evaluate", "Result")
+"""Loaded on first use (:mod:`freqsep.application.api`), so ``import freqsep`` stays quick."""
+
+
+def __getattr__(name: str):
+    if name in _API:
+        from .application import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_API))
+
+
+__all__ = ["blocks", "graphs", "run", "evaluate", "Result", "__version__"]

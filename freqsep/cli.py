@@ -1,4 +1,10 @@
-"""The ``freqsep`` command line: ``run``, ``drive`` and ``bench``."""
+"""The ``freqsep`` command line: ``run``, ``config``, ``drive`` and ``bench``.
+
+A user's mistake (a bad flag, config key or value, an unreadable file, a run stopped by a
+non-finite value) prints one line ``freqsep: error: ...`` naming the key, file or block and
+exits with status 2; an internal bug prints its traceback and a line asking to report it (exit
+1); Ctrl-C prints ``freqsep: interrupted`` and exits with 130 (:mod:`freqsep._interrupt`).
+"""
 
 from __future__ import annotations
 
@@ -7,15 +13,84 @@ import json
 import os
 import sys
 import time
+import tomllib
 from pathlib import Path
 from typing import Any
 
-USER_ERRORS = (ValueError, KeyError, OSError)
+from ._interrupt import Interrupts
+
+EXIT_USER_ERROR = 2
+EXIT_INTERNAL_ERROR = 1
+
+
+class UsageError(ValueError):
+    """A wrong command line (flag, argument, ``--set`` item); the message names it."""
+
+
+def user_error(exc: BaseException) -> bool:
+    """Whether ``exc`` is a user's mistake (one line, exit 2) rather than a bug (traceback).
+
+    User mistakes: freqsep's own exceptions for invalid input (the ``ValueError`` subclasses
+    ``ConfigError``, ``SpecError``, ``BlockError``, ``GraphError``, ``LTIError``,
+    ``ScenarioError``, ``MatFileError``, ``DriveError``, ..., any class defined in a freqsep
+    module), a run stopped by ``NonFiniteError``, and ``OSError`` (a file or folder that cannot
+    be read or written). A builtin ``ValueError``/``TypeError``/``KeyError`` is a bug: input
+    conversions are checked where they happen and raise ``ConfigError`` naming the key.
+    """
+    if isinstance(exc, OSError):
+        return True
+    from .graphs.errors import NonFiniteError
+
+    if isinstance(exc, NonFiniteError):
+        return True
+    return isinstance(exc, ValueError) and type(exc).__module__.split(".")[0] == "freqsep"
+
+
+def _message(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
+        return f"{exc.filename}: {exc.strerror}"
+    text = str(exc.args[0]) if isinstance(exc, KeyError) and exc.args else str(exc)
+    return " ".join(text.split()) or type(exc).__name__  # one line
+
+
+# -- arguments ---------------------------------------------------------------------------------
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (raised as :class:`UsageError`, printed by :func:`main`)
+    and an epilog computed only when the help is shown."""
+
+    def __init__(self, *args, lazy_epilog=None, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._lazy_epilog = lazy_epilog
+
+    def error(self, message: str):
+        raise UsageError(f"{self.prog}: {message} (see '{self.prog} --help')")
+
+    def format_help(self) -> str:
+        if self._lazy_epilog is not None:
+            self.epilog, self._lazy_epilog = self._lazy_epilog(), None
+        return super().format_help()
+
+
+def _whole_arg(minimum: int):
+    def parse(text: str) -> int:
+        try:
+            value = float(text) if any(c in text for c in ".eE") else int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+        if isinstance(value, float) and not (value == value and value.is_integer()):
+            raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}")
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be a whole number >= {minimum}, got {text!r}")
+        return int(value)
+
+    parse.__name__ = "whole number"
+    return parse
 
 
 def _parse_value(text: str) -> Any:
-    import tomllib
-
+    """A ``--set`` value as TOML (``2e6``, ``true``, ``[1, 2]``, ``'x'``), else the bare text."""
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
@@ -26,10 +101,13 @@ def _overrides(items: list[str]) -> dict[str, Any]:
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ValueError(
-                f"--set {item!r}: expected KEY=VALUE, e.g. --set schedule.warmup=50000"
+        if not sep or not key.strip():
+            raise UsageError(
+                f"--set {item!r}: expected KEY=VALUE, e.g. --set schedule.warmup=50000 "
+                "(freqsep config --list shows the keys)"
             )
+        if not value.strip():
+            raise UsageError(f"--set {item!r}: no value after '='")
         out[key.strip()] = _parse_value(value.strip())
     return out
 
@@ -39,16 +117,30 @@ def _table(rows: list[tuple[str, str]]) -> str:
     return "\n".join(f"  {k:<{w}}  {v}" for k, v in rows)
 
 
-def cmd_run(args: argparse.Namespace) -> int:
+def _num(value: Any, fmt: str, unit: str = "") -> str:
+    """``value`` formatted, or ``n/a`` when it could not be computed (None)."""
+    return "n/a" if value is None else f"{value:{fmt}}{unit}"
+
+
+# -- freqsep run ---------------------------------------------------------------------------------
+
+
+def _load(args: argparse.Namespace):
     from .application.config import default_config, load_config
-    from .application.experiment import METRICS_SCHEMA, run_experiment
 
     overrides = _overrides(args.set)
-    if args.samples is not None:
+    if getattr(args, "samples", None) is not None:
         overrides["samples"] = args.samples
-    if args.seed is not None:
+    if getattr(args, "seed", None) is not None:
         overrides["seed"] = args.seed
-    cfg = load_config(args.config, overrides) if args.config else default_config(overrides)
+    return load_config(args.config, overrides) if args.config else default_config(overrides)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .application.experiment import METRICS_SCHEMA, run_experiment
+    from .application.notes import NOTES_SCHEMA, strict_metrics
+
+    cfg = _load(args)
     spec = cfg.spec
     out = Path(args.out or Path("runs") / spec.name)
     _check_writable(out)
@@ -58,58 +150,83 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"{spec.samples:,} samples at {spec.fs:g} Hz"
     )
     phases = {
+        "signals": "preparing the signals (generating them, or opening the files) ...",
         "compile": "compiling the graph (or loading it from the cache) ...",
         "evaluation": "evaluating against the true models ...",
     }
+    extra = {"save_signals": out / "signals.npz"} if args.save_signals else {}
     res = run_experiment(
-        cfg, progress=not args.quiet, on_phase=lambda name: name in phases and say(phases[name])
+        cfg,
+        progress=not args.quiet,
+        on_phase=lambda name: name in phases and say(phases[name]),
+        **extra,
     )
-    m = res.metrics
     t0 = time.perf_counter()
     if not args.no_figures:
         say("writing figures ...")
     figures = [] if args.no_figures else _save_figures(res, out)
-    m["figure_seconds"] = time.perf_counter() - t0
-    _write_atomic(out / "metrics.json", json.dumps(m, indent=2) + "\n")
-    _write_atomic(out / "metrics_schema.json", json.dumps(METRICS_SCHEMA, indent=2) + "\n")
+    res.metrics["figure_seconds"] = time.perf_counter() - t0
+    m = strict_metrics(res.metrics)
+    _write_atomic(out / "metrics.json", json.dumps(m, indent=2, allow_nan=False) + "\n")
+    schema = {**METRICS_SCHEMA, "notes": METRICS_SCHEMA.get("notes", NOTES_SCHEMA)}
+    _write_atomic(out / "metrics_schema.json", json.dumps(schema, indent=2) + "\n")
+    _summary(m, spec)
+    extra_files = [f"{len(figures)} figures"] if figures else []
+    if args.save_signals and (out / "signals.npz").exists():
+        extra_files.append("signals.npz")
+    more = f" and {', '.join(extra_files)}" if extra_files else ""
+    print(f"\n  wrote {out / 'metrics.json'}{more}")
+    return 0
+
+
+def _summary(m: dict[str, Any], spec) -> None:
+    done = m["schedule"]["done_at"]
+    att, bounds = m.get("attenuation_db") or {}, m.get("bounds_db") or {}
+    rate = m["samples_per_second"]
     rows = [
         (
             "samples",
-            f"{m['samples']:,} ({m['samples_per_second'] / 1e6:.2f} M samples/s, "
-            f"{m['samples_per_second'] / spec.fs:.1f} x real time)",
+            f"{m['samples']:,} ({rate / 1e6:.2f} M samples/s, {rate / spec.fs:.1f} x real time)",
         ),
-        ("schedule done at", f"{m['schedule']['done_at']:,}"),
-        ("PES reduction", f"{m['attenuation_db']['total']:+.2f} dB (total)"),
-        ("structure bound", f"{m['bounds_db']['structure']:+.2f} dB"),
+        (
+            "schedule",
+            f"done at sample {done:,}"
+            if done >= 0
+            else "NOT FINISHED within the run (shorter than the schedule; see notes)",
+        ),
+        ("PES reduction", _num(att.get("total"), "+.2f", " dB (total)")),
+        ("structure bound", _num(bounds.get("structure"), "+.2f", " dB")),
         (
             "full-band FIR bound",
-            f"{m['bounds_db']['fullband_causal']:+.2f} dB "
-            f"({m['bounds_db']['fullband_taps']} taps/actuator)",
+            _num(bounds.get("fullband_causal"), "+.2f", " dB")
+            + f" ({bounds.get('fullband_taps', '?')} taps/actuator)",
         ),
         (
             "time [s]",
             "  ".join(
-                f"{k} {m[f'{k}_seconds']:.2f}"
+                f"{k} {m.get(f'{k}_seconds') or 0.0:.2f}"
                 for k in ("compile", "signal", "simulation", "evaluation", "figure")
             ),
         ),
     ]
     print(f"\n{spec.name}: FREQ_SEPA results\n" + _table(rows))
-    print(
-        "\n  region  band [kHz]       actuator  reduction  model err  W err (med)  "
-        "W gain/phase err (max, inner half)"
-    )
-    for i, r in enumerate(m["regions"]):
+    if m.get("regions"):
+        print(
+            "\n  region  band [kHz]       actuator  reduction  model err  W err (med)  "
+            "W gain/phase err (max, inner half)"
+        )
+    for i, r in enumerate(m.get("regions") or []):
         lo, hi = r["band_hz"]
         gain, phase = r["controller_gain_error_db_max"], r["controller_phase_error_deg_max"]
         print(
             f"  {i:>6}  {lo / 1e3:6.2f}-{hi / 1e3:6.2f}  {r['actuator']:>8}  "
-            f"{r['attenuation_db']:+7.2f} dB  {r['model_error_median']:9.2f}  "
-            f"{r['controller_error_median']:11.2f}  {gain:5.1f} dB / {phase:5.1f} deg"
+            f"{_num(r['attenuation_db'], '+7.2f', ' dB'):>10}  "
+            f"{_num(r['model_error_median'], '9.2f'):>9}  "
+            f"{_num(r['controller_error_median'], '11.2f'):>11}  "
+            f"{_num(gain, '5.1f', ' dB')} / {_num(phase, '5.1f', ' deg')}"
         )
-    extra = f" and {len(figures)} figures" if figures else ""
-    print(f"\n  wrote {out / 'metrics.json'}{extra}")
-    return 0
+    for note in m.get("notes") or []:
+        print(f"  note: {note}")
 
 
 def _check_writable(out: Path) -> None:
@@ -117,13 +234,13 @@ def _check_writable(out: Path) -> None:
     import tempfile
 
     if out.exists() and not out.is_dir():
-        raise OSError(f"--out {out}: exists and is not a folder; give a folder for the results")
+        raise UsageError(f"--out {out}: exists and is not a folder; give a folder for the results")
     try:
         out.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=out, prefix=".write-test-"):
             pass
     except OSError as exc:
-        raise OSError(f"--out {out}: cannot write results there ({exc.strerror})") from None
+        raise UsageError(f"--out {out}: cannot write results there ({exc.strerror})") from None
 
 
 def _save_figures(res, out: Path) -> list[Path]:
@@ -132,24 +249,74 @@ def _save_figures(res, out: Path) -> list[Path]:
     return save_all(res, out)
 
 
+# -- freqsep config ------------------------------------------------------------------------------
+
+
+def cmd_config(args: argparse.Namespace) -> int:
+    from .application.config import BUILTIN, describe_keys
+
+    if args.list or (args.config is None and not args.set):
+        rows = describe_keys()
+        wk = max(len(k) for k, _, _ in rows)
+        wd = min(max(len(d) for _, d, _ in rows), 28)
+        print(f"  {'key':<{wk}}  {'default':<{wd}}  meaning")
+        for key, default, meaning in rows:
+            print(f"  {key:<{wk}}  {default:<{wd}}  {meaning}")
+        flat = []
+        for k, v in BUILTIN.items():
+            items = v.items() if isinstance(v, dict) else [(None, v)]
+            flat += [(k if sub is None else f"{k}.{sub}", val) for sub, val in items]
+        print(
+            "\n  freqsep run without a config uses these values over the defaults: "
+            + ", ".join(f"{k} = {json.dumps(v)}" for k, v in flat)
+        )
+        if args.config is None and not args.set:
+            return 0
+    cfg = _load(args)
+    spec = cfg.spec
+    print(
+        f"{cfg.source}: valid: '{spec.name}', {len(spec.regions)} regions "
+        f"({', '.join(r.actuator for r in spec.regions)}), {spec.samples:,} samples at "
+        f"{spec.fs:g} Hz, seed {spec.seed}"
+    )
+    return 0
+
+
+# -- freqsep drive -------------------------------------------------------------------------------
+
+
 def cmd_drive(args: argparse.Namespace) -> int:
     from .library import drives
     from .library.drives.report import loop_report, plot_drive
 
     name = args.name or "benchmark"
     if name == "benchmark" or name.startswith("benchmark:"):
-        case = int(name.split(":", 1)[1]) if ":" in name else args.case
+        case = args.case
+        if ":" in name:
+            text = name.split(":", 1)[1]
+            try:
+                case = int(text)
+            except ValueError:
+                raise UsageError(
+                    f"drive {name!r}: the case must be a whole number 1..9, got {text!r}"
+                ) from None
+        if not 1 <= case <= 9:
+            raise UsageError(f"drive {name!r}: the benchmark case must be 1..9, got {case}")
         drive = drives.benchmark(case)
-    elif Path(name).suffix == ".mat":
+    elif Path(name).suffix.lower() == ".mat":
+        if not Path(name).is_file():
+            raise UsageError(f"drive {name}: file not found (give a Model.mat path)")
         drive = drives.from_mat(name)
     else:
-        raise ValueError(
-            f"drive {name!r}: use 'benchmark', 'benchmark:<case 1-9>' or a path to a Model.mat"
+        raise UsageError(
+            f"drive {name!r}: use 'benchmark', 'benchmark:<case 1-9>' or a path to a .mat file "
+            "(the authors' Model.mat)"
         )
     out = Path(args.out or Path("runs") / "drive")
+    _check_writable(out)
     paths = plot_drive(drive, out)
     report = loop_report(drive)
-    (out / "drive.json").write_text(json.dumps(report, indent=2, default=float) + "\n")
+    _write_atomic(out / "drive.json", json.dumps(report, indent=2, default=float) + "\n")
     rows = [
         ("drive", f"{report['name']} at {report['fs_Hz']:g} Hz"),
         ("actuators", ", ".join(report["actuators"])),
@@ -181,26 +348,58 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_epilog() -> str:
+    """The config keys that exist, for ``freqsep run --help`` (from the config module)."""
+    import textwrap
+
+    from .application.config import MODEL_KINDS, VIBRATION_KINDS, describe_keys
+
+    sections: dict[str, list[str]] = {}
+    for key, _, _ in describe_keys():
+        head, _, rest = key.partition(".")
+        sections.setdefault(head if rest else "", []).append(rest or head)
+    lines = ["config keys (freqsep config --list: defaults and meanings):"]
+    for head, keys in sections.items():
+        unique = list(dict.fromkeys(keys))
+        lines.append(("  top level: " if not head else f"  [{head}] ") + ", ".join(unique))
+    lines.append("  models.kind: " + ", ".join(MODEL_KINDS) + " (models.case 1..9: benchmark case)")
+    lines.append("  vibration.kind: " + ", ".join(VIBRATION_KINDS))
+    lines.append(
+        "Whole numbers (samples, seed, n_a, ...) are integers (2e6 is accepted, 1.5 is not), "
+        "numbers are never true/false, and a user mistake prints one 'freqsep: error:' line "
+        "(exit 2)."
+    )
+    wrapped = [
+        textwrap.fill(line, 90, subsequent_indent="      ", break_on_hyphens=False)
+        for line in lines
+    ]
+    return "\n".join(wrapped)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="freqsep",
         description="Frequency-separation adaptive feed-forward control (FREQ_SEPA) as "
         "block diagrams: run experiments, inspect drives, benchmark the core.",
-        epilog="User mistakes print one 'freqsep: error: ...' line and exit 2; set "
-        "FREQSEP_DEBUG=1 for the traceback.",
+        epilog="User mistakes print one 'freqsep: error: ...' line and exit 2 (FREQSEP_DEBUG=1 "
+        "shows the traceback); internal errors show the traceback and exit 1; Ctrl-C exits 130.",
     )
-    sub = p.add_subparsers(dest="command", required=True)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     r = sub.add_parser(
         "run",
         help="run FREQ_SEPA on a drive; write metrics.json and figures",
         description="Run FREQ_SEPA from a TOML config (default: the built-in "
         "dual-stage benchmark drive). Writes DIR/metrics.json (schema in "
         "DIR/metrics_schema.json) and PNG figures.",
+        lazy_epilog=_run_epilog,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     r.add_argument("config", nargs="?", help="TOML configuration (see examples/*.toml)")
     r.add_argument("--out", metavar="DIR", help="output folder (default runs/<name>)")
-    r.add_argument("--samples", type=int, metavar="N", help="samples to simulate")
-    r.add_argument("--seed", type=int, metavar="S", help="random seed")
+    r.add_argument(
+        "--samples", type=_whole_arg(1), metavar="N", help="samples to simulate (e.g. 400000)"
+    )
+    r.add_argument("--seed", type=_whole_arg(0), metavar="S", help="random seed (>= 0)")
     r.add_argument(
         "--set",
         action="append",
@@ -209,11 +408,27 @@ def build_parser() -> argparse.ArgumentParser:
         help="override a config key, e.g. --set models.path=Model.mat (repeatable)",
     )
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    r.add_argument(
+        "--save-signals",
+        action="store_true",
+        help="also write DIR/signals.npz (a, d, e, u_<actuator>, fs, eval_start)",
+    )
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)
+    c = sub.add_parser(
+        "config",
+        help="list every config key with its default and meaning, or check a config",
+        description="With --list (or nothing): print every config key, its default and its "
+        "meaning. With CONFIG and/or --set: check that configuration (default: the built-in "
+        "run) without running it.",
+    )
+    c.add_argument("config", nargs="?", help="TOML configuration to check")
+    c.add_argument("--list", action="store_true", help="print every key")
+    c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override")
+    c.set_defaults(func=cmd_config)
     d = sub.add_parser("drive", help="plot a drive's P, S_D, R and baseline loop figures")
     d.add_argument("name", nargs="?", help="'benchmark', 'benchmark:<case>' or a Model.mat path")
-    d.add_argument("--case", type=int, default=2, help="benchmark case 1..9 (default 2)")
+    d.add_argument("--case", type=_whole_arg(1), default=2, help="benchmark case 1..9 (default 2)")
     d.add_argument("--out", metavar="DIR", help="output folder (default runs/drive)")
     d.set_defaults(func=cmd_drive)
     b = sub.add_parser("bench", help="time graphs against hand-fused Numba kernels")
@@ -242,157 +457,76 @@ def _write_atomic(path: Path, text: str) -> None:
         raise
 
 
+def _report(exc: BaseException) -> int:
+    """Print ``exc`` as a user error (one line, 2) or an internal error (traceback, 1)."""
+    import traceback
+
+    if user_error(exc) and not os.environ.get("FREQSEP_DEBUG"):
+        print(f"freqsep: error: {_message(exc)}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    traceback.print_exception(exc)
+    if user_error(exc):  # FREQSEP_DEBUG: the traceback of a user error
+        print(f"freqsep: error: {_message(exc)}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    print(
+        "freqsep: internal error, please report it with the traceback above (and the command "
+        "line and config that caused it)",
+        file=sys.stderr,
+    )
+    return EXIT_INTERNAL_ERROR
+
+
+class _Warnings:
+    """Python warnings during a command, each shown once as one line ``freqsep: warning: ...``
+    when the command succeeds (:meth:`show`); a command that fails shows only its error line
+    (the warnings were consequences), unless ``FREQSEP_DEBUG`` is set."""
+
+    def __enter__(self) -> _Warnings:
+        import warnings
+
+        self._ctx = warnings.catch_warnings(record=True)
+        self.caught = self._ctx.__enter__()
+        warnings.simplefilter("default")  # once per place
+        return self
+
+    def show(self) -> None:
+        seen = set()
+        for w in self.caught:
+            text = " ".join(str(w.message).split())
+            if text not in seen:
+                seen.add(text)
+                print(f"freqsep: warning: {text} ({w.category.__name__})", file=sys.stderr)
+        self.caught.clear()
+
+    def __exit__(self, *exc) -> None:
+        if os.environ.get("FREQSEP_DEBUG"):
+            self.show()
+        self._ctx.__exit__(*exc)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """The ``freqsep`` command; returns the exit status.
-
-    Ctrl-C (SIGINT) ends a command in any phase with status 130 and one stderr line,
-    ``freqsep: interrupted`` (after a newline if a progress bar is on the line), never a
-    traceback. The first SIGINT raises KeyboardInterrupt, later ones do nothing; one that library
-    code swallows (in a finalizer or a C callback) is raised again, and any exception that
-    escapes after a SIGINT counts as the interrupt. Run as the command (``argv`` None), a
-    watchdog thread ends the process if it has not stopped 0.4 s after the SIGINT; inside
-    Numba's compiler or cache loader the KeyboardInterrupt is not raised at all (raised inside
-    one of its C callbacks it can leave a broken function behind, then a segfault), the
-    watchdog ends the process instead. SIGINT is ignored once the command is done, so one
-    arriving while the process exits prints nothing. A compiled call that holds the GIL (a
-    Numba kernel) is interrupted only when it returns.
-    """
-    import _thread
-    import signal
-    import threading
-    import time
-
-    class LineTracker:  # sys.stderr, remembering whether what was written so far ends a line
-        def __init__(self, stream):
-            self.stream, self.at_line_start = stream, True
-
-        def write(self, text):
-            if text:
-                self.at_line_start = text.endswith("\n")
-            return self.stream.write(text)
-
-        def __getattr__(self, name):
-            return getattr(self.stream, name)
-
-    command = argv is None
-    err = LineTracker(sys.stderr)
-    interrupted, done = threading.Event(), threading.Event()  # a SIGINT came; ended without
-    pending, raised = threading.Event(), threading.Event()  # not raised yet; raised
-    said = threading.Lock()
-
-    def say(raw: bool = False) -> None:
-        if not said.acquire(blocking=False):
-            return
-        text = ("" if err.at_line_start else "\n") + "freqsep: interrupted\n"
+    """The ``freqsep`` command; returns the exit status (0, 2 for a user mistake, 1 for an
+    internal error, 130 for Ctrl-C; see :mod:`freqsep._interrupt` for the SIGINT handling)."""
+    with Interrupts(command=argv is None) as intr, _Warnings() as said:
         try:
-            if raw:  # from the watchdog: no Python-level buffer (its lock may be held)
-                os.write(err.stream.fileno(), text.encode())
-            else:
-                err.stream.write(text)
-                err.stream.flush()
-        except (OSError, ValueError, AttributeError):
-            pass
-
-    def stopped() -> int:
-        say()
-        try:
-            sys.stdout.flush()
-        except (OSError, ValueError):
-            pass
-        return 130
-
-    def in_numba(frame) -> bool:
-        while frame is not None:
-            if frame.f_globals.get("__name__", "").startswith(("numba.", "llvmlite.")):
-                return True
-            frame = frame.f_back
-        return False
-
-    def on_sigint(signum, frame):
-        if raised.is_set() and not pending.is_set():
-            return  # another Ctrl-C while stopping
-        interrupted.set()
-        pending.set()
-        if wakeup is not None and in_numba(frame):
-            return  # the watchdog signals again until it lands outside Numba, or ends the process
-        pending.clear()
-        raised.set()
-        raise KeyboardInterrupt
-
-    def unraisable(info) -> None:
-        if isinstance(info.exc_value, KeyboardInterrupt):  # swallowed where it was raised
-            pending.set()
-            _thread.interrupt_main(signal.SIGINT)
-        else:
-            old_hook(info)
-
-    def watchdog(fd: int) -> None:
-        try:
-            while True:
-                data = os.read(fd, 64)  # signal numbers, from the C-level handler
-                if not data:  # closed: the command is done
-                    os.close(fd)
-                    return
-                if signal.SIGINT in data:  # fd stays open: interrupt_main() writes to it too
-                    break
-        except OSError:
-            return
-        deadline = time.monotonic() + 0.4
-        while not done.wait(0.02):
-            if time.monotonic() > deadline:
-                say(raw=True)
-                os._exit(130)
-            if pending.is_set():
-                _thread.interrupt_main(signal.SIGINT)
-
-    old_hook = sys.unraisablehook
-    main_thread = threading.current_thread() is threading.main_thread()  # else: no handling
-    old_sigint = signal.getsignal(signal.SIGINT) if main_thread else None
-    wakeup = None
-    if main_thread:
-        sys.stderr, sys.unraisablehook = err, unraisable
-        signal.signal(signal.SIGINT, on_sigint)
-        if command:
-            r, w = os.pipe()
-            try:
-                os.set_blocking(w, False)
-                wakeup = (w, signal.set_wakeup_fd(w, warn_on_full_buffer=False))
-            except (OSError, ValueError):  # (Windows wants a socket): no watchdog
-                os.close(r)
-                os.close(w)
-            else:
-                watcher = threading.Thread(target=watchdog, args=(r,), daemon=True)
-                watcher.start()
-    try:
-        args = build_parser().parse_args(argv)
-        status = args.func(args)
-        return stopped() if interrupted.is_set() else status
-    except KeyboardInterrupt:
-        return stopped()
-    except USER_ERRORS as exc:
-        if interrupted.is_set():
-            return stopped()
-        ours = type(exc).__module__.startswith("freqsep") or isinstance(exc, OSError)
-        if os.environ.get("FREQSEP_DEBUG") or not ours:
+            args = build_parser().parse_args(argv)
+            status = args.func(args)
+            said.show()
+            return intr.stopped() if intr.interrupted else status
+        except KeyboardInterrupt:
+            return intr.stopped()
+        except SystemExit:  # --help
+            if intr.interrupted:
+                return intr.stopped()
             raise
-        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"freqsep: error: {msg}", file=sys.stderr)
-        return 2
-    except BaseException:
-        if interrupted.is_set():
-            return stopped()
-        raise
-    finally:
-        if not interrupted.is_set():
-            done.set()
-        if main_thread:
-            if sys.stderr is err:
-                sys.stderr = err.stream
-            sys.unraisablehook = old_hook
-            signal.signal(signal.SIGINT, signal.SIG_IGN if command else old_sigint)
-            if wakeup is not None:
-                signal.set_wakeup_fd(wakeup[1])
-                os.close(wakeup[0])
+        except Exception as exc:
+            if intr.interrupted:
+                return intr.stopped()
+            return _report(exc)
+        except BaseException:
+            if intr.interrupted:
+                return intr.stopped()
+            raise
 
 
 if __name__ == "__main__":

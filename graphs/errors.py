@@ -8,4 +8,13 @@ class GraphError(ValueError):
 
 
 class NonFiniteError(FloatingPointError):
-    """A block produced NaN or Inf; the message names the block, the port and the sample."""
+    """A block produced NaN or Inf; the message names the block, the port and the sample.
+
+    ``block``, ``port`` and ``sample`` hold them for callers that explain the cause.
+    """
+
+    def __init__(
+        self, message: str, *, block: str | None = None, port: str | None = None, sample: int = -1
+    ) -> None:
+        super().__init__(message)
+        self.block, self.port, self.sample = block, port, sample

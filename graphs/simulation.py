@@ -11,7 +11,7 @@ import numpy as np
 from ..blocks.base import Block
 from ..blocks.records import record
 from .compiler import compile_plan, packed_layout
-from .errors import NonFiniteError
+from .errors import GraphError, NonFiniteError
 from .validation import validate
 
 
@@ -77,14 +77,24 @@ class Simulation:
         progress: bool | Callable[[int, int], None] = False,
     ) -> dict[str, np.ndarray]:
         """Advance ``n`` samples; stream ``inputs`` (``{source name: array}``) into sources."""
+        if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or n < 0:
+            raise GraphError(
+                f"run(n): n must be a whole number of samples >= 0 (an int, not a float or a "
+                f"bool), got {n!r}"
+            )
         n = int(n)
-        if n < 0:
-            raise ValueError(f"run(n): n must be >= 0, got {n}")
         for name, data in (inputs or {}).items():
             self._check_name(name)
-            self.blocks[name].feed(
-                np.asarray(data, dtype=float), self.k, self._params[name], self._state[name]
-            )
+            try:
+                data = np.asarray(data, dtype=float)
+            except (TypeError, ValueError):
+                raise GraphError(
+                    f"run(inputs): the data for block '{name}' must be an array of real numbers"
+                ) from None
+            try:
+                self.blocks[name].feed(data, self.k, self._params[name], self._state[name])
+            except ValueError as exc:
+                raise type(exc)(f"block '{name}': {exc}") from None
         for name, blk in self.blocks.items():
             try:
                 blk.prepare(n, self.k, self._params[name], self._state[name], self._runtime[name])
@@ -146,7 +156,10 @@ class Simulation:
         raise NonFiniteError(
             f"block '{name}' ({blk.kind}) produced a non-finite value (NaN or Inf) on output "
             f"'{port}' at sample {self.k}; the simulation stopped there (its state is that of "
-            f"sample {self.k}). Check the block's parameters and inputs, or reset()."
+            f"sample {self.k}). Check the block's parameters and inputs, or reset().",
+            block=name,
+            port=port,
+            sample=self.k,
         )
 
     def _check_name(self, name: str) -> None:

@@ -633,10 +633,12 @@ def controller_error(
     w = fir_response(taps, f, fs)
     wref = fir_response(reference, f, fs)
     ratio = w / wref
+    with np.errstate(divide="ignore"):  # a W still at zero: an infinite gain error, reported
+        gain_db = 20 * np.log10(np.abs(ratio))
     return ControllerError(
         f,
         float(np.median(np.abs(w - wref) / np.abs(wref))),
-        float(np.max(np.abs(20 * np.log10(np.abs(ratio))))),
+        float(np.max(np.abs(gain_db))),
         float(np.max(np.abs(np.degrees(np.angle(ratio))))),
     )
 

@@ -21,6 +21,25 @@ Streaming: :func:`signal_stream` gives the same realisation chunk by chunk (``.n
 runs too long to hold whole: same draws in the same order, filters carrying their state, and the
 whole-run stds computed first by streaming passes over the regenerated signals, bit-identical to
 ``np.std``. :func:`make_signals` is its whole run in one chunk.
+
+Other kinds (same streaming contract):
+
+* :class:`SpectrumScenario` (``kind = "spectrum"``): a sum of components, each a peak
+  (:class:`PeakComponent`), a band-limited broadband part (:class:`BandComponent`) or a peak
+  whose frequency drifts over the run (:class:`DriftComponent`), each with its own level;
+* :class:`FileScenario` (``kind = "file"``) and :class:`ArrayScenario`: the accelerometer ``a``
+  and the PES without feed-forward ``d`` given as records (files read chunk by chunk through
+  :mod:`freqsep.library.signals_io`, memory-mapped where the format allows);
+* :class:`BenchmarkScenario`: the built-in drive's vibration and its own disturbances.
+
+Runout: every kind takes ``rro_hz`` / ``rro_amplitude`` (repeatable runout, sines at those
+frequencies) and ``nrro_level`` (non-repeatable runout, white, that standard deviation), added
+to the PES path only (``n`` and ``d``, never ``a``); file records may also hold ``rro`` and
+``nrro`` arrays, added the same way::
+
+    rro(k)  = sum_j A_j sin(2 pi f_j k / fs)
+    nrro(k) = nrro_level * w_r(k),  w_r white, unit variance, its own generator
+    n      <- n + rro + nrro,  d <- d + rro + nrro
 """
 
 from __future__ import annotations
@@ -28,22 +47,31 @@ from __future__ import annotations
 import copy
 import math
 import numbers
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 from scipy import signal
 
 from .drives.vibration import PASS_CHUNK, chunk_sizes, streaming_std
 from .lti import DiscreteLTI, LTIError, Simulator, as_model
-from .lti.streaming import LfilterSimulator
+from .lti.streaming import LfilterSimulator, SosfiltSimulator
 
 __all__ = [
     "ScenarioError",
     "VibrationScenario",
     "BenchmarkScenario",
+    "SpectrumScenario",
+    "PeakComponent",
+    "BandComponent",
+    "DriftComponent",
+    "FileScenario",
+    "ArrayScenario",
     "ScenarioSignals",
     "SignalStream",
     "make_signals",
@@ -74,14 +102,24 @@ class VibrationScenario:
     shared_source:
         True (the NOTES construction): every peak filters the same white source ``w``. False:
         each peak filters its own independent white source.
+    rro_hz:
+        Frequencies [Hz] of sine runout (RRO) added to the PES path (module docstring).
+    rro_amplitude:
+        Amplitude of each rro_hz sine (one for all, or one per frequency), PES units.
+    nrro_level:
+        Standard deviation of white non-repeatable runout added to the PES path, PES units.
     """
 
     peaks_hz: tuple[float, ...] = (2000.0, 7000.0, 13000.0, 18000.0)
     q: float = 20.0
     noise_fraction: float = 0.01
     shared_source: bool = True
+    rro_hz: tuple[float, ...] = ()
+    rro_amplitude: float | tuple[float, ...] = 0.0
+    nrro_level: float = 0.0
 
     def __post_init__(self) -> None:
+        _check_runout(self)
         peaks = tuple(self.peaks_hz)
         if len(peaks) == 0:
             raise ScenarioError("peaks_hz must hold at least one frequency [Hz]")
@@ -104,7 +142,9 @@ class ScenarioSignals:
     a chunk of a :class:`SignalStream`).
 
     ``vib`` vibration, ``a = S_D vib`` accelerometer, ``v_b = P vib`` PES caused by the
-    vibration, ``n`` measurement noise, ``d = v_b + n`` PES without feed-forward.
+    vibration, ``n`` measurement noise (plus runout, if any), ``d = v_b + n`` PES without
+    feed-forward. From a record (:class:`FileScenario`, :class:`ArrayScenario`): ``v_b`` is the
+    record's ``d``, ``n`` its runout (zeros without), ``vib`` its ``vib`` (zeros without).
     """
 
     vib: NDArray[np.float64]
@@ -124,6 +164,11 @@ class BenchmarkScenario:
     input; not seen by the accelerometer) for ``case``, feed-forward off: the benchmark's 1 s
     steady-state window (exactly 120 revolutions, so the RRO stays in phase), repeated as needed.
     Both are multiplied by ``pes_scale`` (1e9: PES in nm, matching a drive scaled the same way).
+    ``benchmark_noise``: add that PES of the benchmark's own disturbances (true) or not (false).
+    ``rro_hz``: frequencies [Hz] of extra sine runout added to the PES path (module docstring);
+    ``rro_amplitude``: their amplitude (one, or one per frequency), PES units;
+    ``nrro_level``: standard deviation of extra white runout, PES units (none by default: the
+    benchmark's own runout is in ``n`` already).
     """
 
     vib_rms: float = 30.0
@@ -131,8 +176,12 @@ class BenchmarkScenario:
     case: int = 2
     benchmark_noise: bool = True
     pes_scale: float = 1e9
+    rro_hz: tuple[float, ...] = ()
+    rro_amplitude: float | tuple[float, ...] = 0.0
+    nrro_level: float = 0.0
 
     def __post_init__(self) -> None:
+        _check_runout(self)
         if not (isinstance(self.vib_rms, numbers.Real) and self.vib_rms >= 0):
             raise ScenarioError(f"vib_rms must be a level >= 0 rad/s^2, got {self.vib_rms!r}")
         if len(self.band_hz) != 2 or not 0 < self.band_hz[0] < self.band_hz[1]:
@@ -476,8 +525,9 @@ class SignalStream:
     original whole-array code. Memory: O(chunk + filter state), independent of ``n``.
     """
 
-    def __init__(self, producer: _PeakedSignals | _BenchmarkSignals) -> None:
+    def __init__(self, producer: Any, runout: _Runout | None = None) -> None:
         self._producer = producer
+        self._runout = runout
         self.n: int = producer.n
         self.position = 0
         self._started = False
@@ -506,6 +556,9 @@ class SignalStream:
             self._producer.start(whole)
             self._started = True
         out = self._producer.produce(m, self.position)
+        if self._runout is not None:
+            r = self._runout.next(m, self.position)
+            out = ScenarioSignals(vib=out.vib, a=out.a, v_b=out.v_b, n=out.n + r, d=out.d + r)
         self.position += m
         return out
 
@@ -552,7 +605,7 @@ def _check_run(scenario: Any, n: Any, fs: Any, method: str) -> tuple[int, float]
 
 
 def signal_stream(
-    scenario: VibrationScenario | BenchmarkScenario,
+    scenario: Any,
     P: Any,
     S_D: Any,
     n: int,
@@ -580,14 +633,27 @@ def signal_stream(
         or (pass_chunk < 1)
     ):
         raise ScenarioError(f"pass_chunk must be an int number of samples >= 1, got {pass_chunk!r}")
-    kind = _BenchmarkSignals if isinstance(scenario, BenchmarkScenario) else _PeakedSignals
+    if isinstance(scenario, BenchmarkScenario):
+        kind = _BenchmarkSignals
+    elif isinstance(scenario, SpectrumScenario):
+        kind = _SpectrumSignals
+    elif isinstance(scenario, (FileScenario, ArrayScenario)):
+        kind = _RecordSignals
+    elif isinstance(scenario, VibrationScenario):
+        kind = _PeakedSignals
+    else:
+        raise ScenarioError(
+            f"scenario must be a VibrationScenario, SpectrumScenario, BenchmarkScenario, "
+            f"FileScenario or ArrayScenario, got {type(scenario).__name__}"
+        )
     return SignalStream(
-        kind(scenario, P, S_D, n, fs, seed, method, bool(exact_std), int(pass_chunk))
+        kind(scenario, P, S_D, n, fs, seed, method, bool(exact_std), int(pass_chunk)),
+        _Runout.of(scenario, fs, seed),
     )
 
 
 def make_signals(
-    scenario: VibrationScenario | BenchmarkScenario,
+    scenario: Any,
     P: Any,
     S_D: Any,
     n: int,
@@ -610,3 +676,682 @@ def make_signals(
     ``signal_stream(...).next(n)``: the whole run in one chunk, so no normalisation pass runs.
     """
     return signal_stream(scenario, P, S_D, n, fs, seed, method).next(n)
+
+
+# ------------------------------------------------------------------ runout
+
+
+def _real(x: Any) -> bool:
+    return not isinstance(x, bool) and isinstance(x, numbers.Real) and math.isfinite(x)
+
+
+def _check_runout(sc: Any) -> None:
+    """Validate and normalise ``rro_hz``, ``rro_amplitude``, ``nrro_level`` of a scenario."""
+    freqs = sc.rro_hz
+    if _real(freqs):
+        freqs = (freqs,)
+    freqs = tuple(freqs)
+    for f in freqs:
+        if not (_real(f) and f > 0):
+            raise ScenarioError(f"rro_hz must hold frequencies > 0 Hz, got {f!r}")
+    amp = sc.rro_amplitude
+    if isinstance(amp, (list, tuple)):
+        amps = tuple(amp)
+        if len(amps) != len(freqs):
+            raise ScenarioError(
+                f"rro_amplitude has {len(amps)} values for {len(freqs)} rro_hz frequencies "
+                "(give one amplitude for all, or one per frequency)"
+            )
+    else:
+        amps = (amp,)
+    for v in amps:
+        if not (_real(v) and v >= 0):
+            raise ScenarioError(f"rro_amplitude must be amplitudes >= 0 (PES units), got {v!r}")
+    if freqs and not any(amps):
+        raise ScenarioError("rro_hz is given but rro_amplitude is 0: give the RRO amplitude")
+    if not (_real(sc.nrro_level) and sc.nrro_level >= 0):
+        raise ScenarioError(f"nrro_level must be a std >= 0 (PES units), got {sc.nrro_level!r}")
+    object.__setattr__(sc, "rro_hz", tuple(float(f) for f in freqs))
+    if isinstance(amp, (list, tuple)):
+        object.__setattr__(sc, "rro_amplitude", tuple(float(v) for v in amps))
+
+
+def _seed_sequence(seed: Any, key: int) -> np.random.SeedSequence:
+    """An independent stream of ``seed`` for one purpose ``key`` (chunking-invariant)."""
+    base = np.random.SeedSequence(seed)
+    return np.random.SeedSequence(base.entropy, spawn_key=(*base.spawn_key, key))
+
+
+_NRRO_KEY = 0x4E52524F  # "NRRO"
+_SPECTRUM_KEY = 0x53504543  # "SPEC"
+
+
+class _Runout:
+    """``rro(k) + nrro(k)`` (module docstring) chunk by chunk."""
+
+    def __init__(self, freqs, amps, level: float, fs: float, seed: Any) -> None:
+        self.freqs = np.asarray(freqs, dtype=np.float64) / fs  # cycles per sample
+        self.amps = np.asarray(amps, dtype=np.float64)
+        self.level = float(level)
+        self.rng = np.random.default_rng(_seed_sequence(seed, _NRRO_KEY)) if level > 0 else None
+
+    @classmethod
+    def of(cls, sc: Any, fs: float, seed: Any) -> _Runout | None:
+        freqs = tuple(getattr(sc, "rro_hz", ()))
+        level = float(getattr(sc, "nrro_level", 0.0))
+        amp = getattr(sc, "rro_amplitude", 0.0)
+        amps = tuple(amp) if isinstance(amp, (list, tuple)) else (amp,) * len(freqs)
+        for f in freqs:
+            if f >= fs / 2:
+                raise ScenarioError(f"rro_hz entry {f} Hz is not below fs/2 = {fs / 2} Hz")
+        if not freqs and level == 0.0:
+            return None
+        return cls(freqs, amps, level, fs, seed)
+
+    def next(self, m: int, position: int) -> NDArray[np.float64]:
+        k = np.arange(position, position + m, dtype=np.float64)
+        r = np.zeros(m)
+        for f, amp in zip(self.freqs, self.amps, strict=True):
+            r += amp * np.sin(2.0 * np.pi * np.mod(f * k, 1.0))
+        if self.rng is not None:
+            r += self.level * self.rng.standard_normal(m)
+        return r
+
+
+# ------------------------------------------------------------------ the spectrum kind
+
+
+def _level(level_db: Any, name: str) -> float:
+    if not _real(level_db):
+        raise ScenarioError(f"{name}: level_db must be a finite level in dB, got {level_db!r}")
+    return float(level_db)
+
+
+def _positive(v: Any, name: str, what: str) -> float:
+    if not (_real(v) and v > 0):
+        raise ScenarioError(f"{name} must be {what} > 0, got {v!r}")
+    return float(v)
+
+
+@dataclass(frozen=True)
+class PeakComponent:
+    """A resonance: white noise through a peak biquad (``type = "peak"``).
+
+    ``frequency_hz`` centre, ``q = frequency_hz / bandwidth``, the bandwidth measured
+    ``bandwidth_db`` below the peak (default: half power, 3.01 dB, as
+    :func:`scipy.signal.iirpeak`; MATLAB's ``iirpeak(w0, bw, Ab)`` takes it as ``Ab``).
+    ``level_db``: the component's RMS in dB re one vibration unit.
+    """
+
+    frequency_hz: float
+    q: float = 20.0
+    level_db: float = 0.0
+    bandwidth_db: float | None = None
+
+    def __post_init__(self) -> None:
+        _positive(self.frequency_hz, "peak: frequency_hz", "a frequency in Hz")
+        _positive(self.q, "peak: q", "a quality factor")
+        _level(self.level_db, "peak")
+        if self.bandwidth_db is not None:
+            _positive(self.bandwidth_db, "peak: bandwidth_db", "a level in dB")
+
+    def top_hz(self) -> float:
+        return float(self.frequency_hz)
+
+
+@dataclass(frozen=True)
+class BandComponent:
+    """Band-limited broadband vibration: white noise through a Butterworth filter of ``order``
+    (``type = "band"``): band-pass ``[lo_hz, hi_hz]``, low-pass if ``lo_hz = 0``, high-pass if
+    ``hi_hz`` is ``fs/2`` or above. ``level_db``: its RMS in dB re one vibration unit."""
+
+    lo_hz: float
+    hi_hz: float
+    order: int = 2
+    level_db: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (_real(self.lo_hz) and _real(self.hi_hz) and 0 <= self.lo_hz < self.hi_hz):
+            raise ScenarioError(
+                f"band: need 0 <= lo_hz < hi_hz (Hz), got [{self.lo_hz!r}, {self.hi_hz!r}]"
+            )
+        o = self.order
+        if isinstance(o, bool) or not isinstance(o, numbers.Integral) or not 1 <= o <= 12:
+            raise ScenarioError(f"band: order must be a whole number 1..12, got {o!r}")
+        _level(self.level_db, "band")
+
+    def top_hz(self) -> float:
+        return float(self.lo_hz)
+
+
+@dataclass(frozen=True)
+class DriftComponent:
+    """A resonance whose centre frequency moves over the run (``type = "drift"``).
+
+    A peak biquad (as :class:`PeakComponent`, half-power bandwidth) whose coefficients are
+    recomputed every sample from ``f(k)``, ``k = 0 .. n-1`` of the run: ``law = "linear"``:
+    ``f(k) = start + (end - start) k / (n - 1)``; ``"log"``: ``start (end / start)^(k / (n-1))``.
+    Its state carries across chunks, so any chunking gives the same numbers.
+    """
+
+    start_hz: float
+    end_hz: float
+    q: float = 20.0
+    level_db: float = 0.0
+    law: str = "linear"
+
+    def __post_init__(self) -> None:
+        _positive(self.start_hz, "drift: start_hz", "a frequency in Hz")
+        _positive(self.end_hz, "drift: end_hz", "a frequency in Hz")
+        _positive(self.q, "drift: q", "a quality factor")
+        _level(self.level_db, "drift")
+        if self.law not in ("linear", "log"):
+            raise ScenarioError(f"drift: law must be 'linear' or 'log', got {self.law!r}")
+
+    def top_hz(self) -> float:
+        return float(max(self.start_hz, self.end_hz))
+
+
+COMPONENT_TYPES = {"peak": PeakComponent, "band": BandComponent, "drift": DriftComponent}
+"""``type`` of a ``[[vibration.components]]`` entry -> its class."""
+
+
+@dataclass(frozen=True)
+class SpectrumScenario:
+    """Vibration as a sum of components, each with its own level (``kind = "spectrum"``)::
+
+        c_p   = F_p w_p                       (w_p white, unit variance; F_p the component's
+                                               filter: peak, band or drifting peak)
+        vib   = sum_p 10^(level_db_p / 20) c_p / std(c_p)
+        a = S_D vib,  v_b = P vib,  n = noise_fraction std(v_b) w_n,  d = v_b + n
+
+    Level normalisation: ``std(c_p)`` is the whole run's standard deviation of that component
+    (streaming passes before the first chunk, bit-identical to ``np.std`` of the whole
+    component), so each component's RMS at the vibration is exactly ``10^(level_db/20)``; with
+    a shared source the components are coherent and the vibration's RMS is not the power sum.
+    ``shared_source``: all components filter one white source (True) or each its own (False).
+    Sources and noise draw from independent streams of the seed (``SeedSequence`` children),
+    so the realisation does not depend on the chunking. Runout as in the module docstring.
+
+    Attributes
+    ----------
+    components:
+        The components ([[vibration.components]] tables): type = 'peak' (frequency_hz, q,
+        level_db, bandwidth_db), 'band' (order, lo_hz, hi_hz, level_db) or 'drift' (start_hz,
+        end_hz, q, level_db, law = 'linear' or 'log'); level_db is the component's RMS in dB.
+    shared_source:
+        All components filter one white source (true) or each its own (false).
+    noise_fraction:
+        Measurement noise std as a fraction of std(P vib).
+    rro_hz:
+        Frequencies [Hz] of sine runout added to the PES path.
+    rro_amplitude:
+        Amplitude of each rro_hz sine (one for all, or one per frequency), PES units.
+    nrro_level:
+        Standard deviation of white runout added to the PES path, PES units.
+    """
+
+    components: tuple[Any, ...]
+    shared_source: bool = True
+    noise_fraction: float = 0.01
+    rro_hz: tuple[float, ...] = ()
+    rro_amplitude: float | tuple[float, ...] = 0.0
+    nrro_level: float = 0.0
+
+    def __post_init__(self) -> None:
+        comps = tuple(self.components)
+        if not comps:
+            raise ScenarioError("components: give at least one component (peak, band or drift)")
+        for i, c in enumerate(comps):
+            if not isinstance(c, tuple(COMPONENT_TYPES.values())):
+                raise ScenarioError(
+                    f"components[{i}] must be a PeakComponent, BandComponent or DriftComponent, "
+                    f"got {type(c).__name__}"
+                )
+        object.__setattr__(self, "components", comps)
+        if not isinstance(self.shared_source, bool):
+            raise ScenarioError(f"shared_source must be true or false, got {self.shared_source!r}")
+        nf = self.noise_fraction
+        if not (_real(nf) and nf >= 0.0):
+            raise ScenarioError(f"noise_fraction must be a finite std ratio >= 0, got {nf!r}")
+        _check_runout(self)
+
+
+@njit(cache=True)
+def _drift_run(w, y, st, k0, n, f0, f1, log_law, q, fs):  # pragma: no cover - compiled
+    """The drifting peak biquad on ``w`` from run sample ``k0`` (``st``: x1, x2, y1, y2)."""
+    x1, x2, y1, y2 = st[0], st[1], st[2], st[3]
+    span = max(n - 1, 1)
+    for i in range(w.shape[0]):
+        t = (k0 + i) / span
+        if log_law:
+            f = f0 * (f1 / f0) ** t
+        else:
+            f = f0 + (f1 - f0) * t
+        w0 = 2.0 * np.pi * f / fs
+        beta = np.tan(0.5 * w0 / q)
+        g = 1.0 / (1.0 + beta)
+        yk = (1.0 - g) * (w[i] - x2) + 2.0 * g * np.cos(w0) * y1 - (2.0 * g - 1.0) * y2
+        x2, x1 = x1, w[i]
+        y2, y1 = y1, yk
+        y[i] = yk
+    st[0], st[1], st[2], st[3] = x1, x2, y1, y2
+
+
+class _DriftFilter:
+    """:class:`DriftComponent` as a chunk-by-chunk filter."""
+
+    def __init__(self, c: DriftComponent, fs: float, n: int) -> None:
+        self.c, self.fs, self.n = c, fs, n
+        self.state = np.zeros(4)
+
+    def fresh(self) -> _DriftFilter:
+        return _DriftFilter(self.c, self.fs, self.n)
+
+    def run(self, w: NDArray[np.float64], k0: int) -> NDArray[np.float64]:
+        y = np.empty_like(w)
+        c = self.c
+        _drift_run(w, y, self.state, k0, self.n, c.start_hz, c.end_hz, c.law == "log", c.q, self.fs)
+        return y
+
+
+class _LTIFilter:
+    """A fixed component filter (``lfilter`` or ``sosfilt`` with state)."""
+
+    def __init__(self, sim: Any) -> None:
+        self.sim = sim
+
+    def fresh(self) -> _LTIFilter:
+        return _LTIFilter(self.sim.fresh())
+
+    def run(self, w: NDArray[np.float64], k0: int) -> NDArray[np.float64]:
+        return self.sim.process(w)
+
+
+def _peak_ba(c: PeakComponent, fs: float) -> tuple[NDArray, NDArray]:
+    if c.bandwidth_db is None:
+        return signal.iirpeak(c.frequency_hz, c.q, fs=fs)
+    # MATLAB iirpeak(w0, bw, Ab): the bandwidth is measured Ab dB below the peak
+    gb = 10.0 ** (-c.bandwidth_db / 20.0)
+    w0 = 2.0 * np.pi * c.frequency_hz / fs
+    beta = gb / math.sqrt(1.0 - gb * gb) * math.tan(0.5 * w0 / c.q)  # -Ab dB at f0 -+ bw/2
+    g = 1.0 / (1.0 + beta)
+    return (1.0 - g) * np.array([1.0, 0.0, -1.0]), np.array(
+        [1.0, -2.0 * g * math.cos(w0), 2 * g - 1]
+    )
+
+
+def _component_filter(c: Any, fs: float, n: int) -> _LTIFilter | _DriftFilter:
+    nyq = fs / 2.0
+    if isinstance(c, DriftComponent):
+        if c.top_hz() >= nyq:
+            raise ScenarioError(f"drift: start_hz and end_hz must be below fs/2 = {nyq:g} Hz")
+        return _DriftFilter(c, fs, n)
+    if isinstance(c, PeakComponent):
+        if c.frequency_hz >= nyq:
+            raise ScenarioError(
+                f"peak: frequency_hz {c.frequency_hz:g} is not below fs/2 = {nyq:g}"
+            )
+        return _LTIFilter(LfilterSimulator(*_peak_ba(c, fs)))
+    if c.lo_hz >= nyq:
+        raise ScenarioError(f"band: lo_hz {c.lo_hz:g} is not below fs/2 = {nyq:g} Hz")
+    if c.lo_hz == 0 and c.hi_hz >= nyq:
+        raise ScenarioError("band: [0, fs/2] is not a band: give lo_hz > 0 or hi_hz < fs/2")
+    if c.lo_hz == 0:
+        sos = signal.butter(c.order, c.hi_hz, btype="lowpass", fs=fs, output="sos")
+    elif c.hi_hz >= nyq:
+        sos = signal.butter(c.order, c.lo_hz, btype="highpass", fs=fs, output="sos")
+    else:
+        sos = signal.butter(c.order, [c.lo_hz, c.hi_hz], btype="bandpass", fs=fs, output="sos")
+    return _LTIFilter(SosfiltSimulator(sos))
+
+
+class _SpectrumSignals:
+    """:class:`SpectrumScenario` chunk by chunk (see :class:`SignalStream`)."""
+
+    def __init__(self, sc, P, S_D, n, fs, seed, method, exact_std, pass_chunk) -> None:
+        self.sc = sc
+        self.n = n
+        self.p_path = _path(P, "P", fs, method)
+        self.s_path = _path(S_D, "S_D", fs, method)
+        self.filters = [_component_filter(c, fs, n) for c in sc.components]
+        self.gains = [10.0 ** (c.level_db / 20.0) for c in sc.components]
+        n_src = 1 if sc.shared_source else len(self.filters)
+        self.source_of = [0 if sc.shared_source else p for p in range(len(self.filters))]
+        self._sources = [_seed_sequence(seed, _SPECTRUM_KEY + 1 + j) for j in range(n_src)]
+        self._noise_seq = _seed_sequence(seed, _SPECTRUM_KEY)
+        self.exact_std = exact_std
+        self.pass_chunk = pass_chunk
+        self.std_parts: list[np.float64] | None = None
+        self.std_v_b: np.float64 | None = None
+        self.noise_scale: np.float64 | None = None
+
+    @property
+    def prepared(self) -> bool:
+        return self.std_parts is not None and self.noise_scale is not None
+
+    def _start(self) -> tuple[list[np.random.Generator], list[Any]]:
+        return [np.random.default_rng(s) for s in self._sources], [f.fresh() for f in self.filters]
+
+    @staticmethod
+    def _parts(rngs, filters, source_of, m: int, k0: int) -> list[NDArray[np.float64]]:
+        w = [g.standard_normal(m) for g in rngs]
+        return [f.run(w[source_of[p]], k0) for p, f in enumerate(filters)]
+
+    def _vib(self, parts, stds) -> NDArray[np.float64]:
+        vib = np.zeros(parts[0].size)
+        for c, g, s in zip(parts, self.gains, stds, strict=True):
+            vib += (g / s) * c
+        return vib
+
+    def prepare(self) -> None:
+        """Whole-run stds of every component and of ``v_b`` by streaming passes."""
+        if self.std_parts is None:
+
+            def passes() -> Iterator[list[NDArray]]:
+                rngs, filters = self._start()
+                k0 = 0
+                for m in chunk_sizes(self.n, self.pass_chunk):
+                    yield self._parts(rngs, filters, self.source_of, m, k0)
+                    k0 += m
+
+            self.std_parts = list(streaming_std(passes, self.n, self.exact_std))
+            self._check_stds()
+        if self.noise_scale is None:
+            if self.sc.noise_fraction == 0:
+                self.noise_scale = np.float64(0.0)
+                return
+            _require_chunks(self.p_path, "P")
+
+            def v_b_passes() -> Iterator[tuple[NDArray]]:
+                rngs, filters = self._start()
+                p_sim = self.p_path.fresh()
+                k0 = 0
+                for m in chunk_sizes(self.n, self.pass_chunk):
+                    parts = self._parts(rngs, filters, self.source_of, m, k0)
+                    k0 += m
+                    yield (_run(p_sim, self._vib(parts, self.std_parts), "P"),)
+
+            (self.std_v_b,) = streaming_std(v_b_passes, self.n, self.exact_std)
+            self.noise_scale = self.sc.noise_fraction * self.std_v_b
+
+    def _check_stds(self) -> None:
+        for i, s in enumerate(self.std_parts):
+            if not (np.isfinite(s) and s > 0):
+                raise ScenarioError(
+                    f"components[{i}] is zero over the run (std {s}): its filter passes nothing"
+                )
+
+    def start(self, whole: bool) -> None:
+        if not whole:
+            _require_chunks(self.p_path, "P")
+            _require_chunks(self.s_path, "S_D")
+        self._rngs, self._filters = self._start()
+        self._noise = np.random.default_rng(self._noise_seq)
+        self._p = self.p_path.fresh()
+        self._s = self.s_path.fresh()
+
+    def produce(self, m: int, position: int) -> ScenarioSignals:
+        parts = self._parts(self._rngs, self._filters, self.source_of, m, position)
+        if self.std_parts is None:  # the whole run in one chunk
+            self.std_parts = [np.std(c) for c in parts]
+            self._check_stds()
+        vib = self._vib(parts, self.std_parts)
+        acc = _run(self._s, vib, "S_D")
+        v_b = _run(self._p, vib, "P")
+        if self.noise_scale is None:
+            self.std_v_b = np.std(v_b)
+            self.noise_scale = self.sc.noise_fraction * self.std_v_b
+        noise = self.noise_scale * self._noise.standard_normal(m)
+        return ScenarioSignals(
+            vib=vib,
+            a=np.ascontiguousarray(acc, dtype=np.float64),
+            v_b=np.ascontiguousarray(v_b, dtype=np.float64),
+            n=noise,
+            d=v_b + noise,
+        )
+
+    def normalisation(self) -> dict[str, Any]:
+        return {
+            "std_components": tuple(self.std_parts),
+            "gains": tuple(self.gains),
+            "std_v_b": self.std_v_b,
+            "noise_scale": self.noise_scale,
+        }
+
+
+# ------------------------------------------------------------------ records: files and arrays
+
+RECORD_SIGNALS = ("a", "d", "vib", "rro", "nrro")
+"""Signals a record may hold: ``a`` and ``d`` required, the others optional."""
+
+
+@dataclass(frozen=True, eq=False)
+class FileScenario:
+    """Measured (or externally made) signals from files (``kind = "file"``).
+
+    The record's ``a`` (accelerometer) and ``d`` (PES without feed-forward) are used exactly
+    as given (float64); ``vib`` is optional, ``rro`` and ``nrro`` (optional) are added to ``d``.
+    Reading is chunk by chunk (:mod:`freqsep.library.signals_io`): ``.npz`` and ``.npy`` keep
+    memory flat (memory maps), ``.mat`` and ``.csv`` are read whole. Lengths must agree, and a
+    sample rate in the file (or ``fs``) must be the run's. Relative paths are taken from the
+    current folder (the TOML loader makes them relative to the config file).
+
+    Attributes
+    ----------
+    path:
+        One .npz, .mat or .csv file holding the signals (and optionally the scalar fs).
+    a_path:
+        The accelerometer in a file of its own (.npy, or any file holding one array).
+    d_path:
+        The PES without feed-forward in a file of its own.
+    vib_path:
+        The vibration in a file of its own (optional).
+    rro_path:
+        Repeatable runout in a file of its own (optional, added to d).
+    nrro_path:
+        Non-repeatable runout in a file of its own (optional, added to d).
+    a:
+        Name of the accelerometer array in path (.npz member, .mat variable, .csv column
+        name or number); default 'a'.
+    d:
+        Name of the PES-without-feed-forward array in path; default 'd'.
+    vib:
+        Name of the vibration array in path; default 'vib' (used when present).
+    rro:
+        Name of the RRO array in path; default 'rro' (added to d when present).
+    nrro:
+        Name of the NRRO array in path; default 'nrro' (added to d when present).
+    fs:
+        The record's sample rate in Hz, or the name of the scalar holding it in path
+        (default: 'fs' when present); checked against the models' sample rate.
+    loop:
+        Repeat the record when the run is longer than it (otherwise an error).
+    rro_hz:
+        Frequencies [Hz] of sine runout added to the PES path (see the scenario module).
+    rro_amplitude:
+        Amplitude of each rro_hz sine (one for all, or one per frequency), PES units.
+    nrro_level:
+        Standard deviation of white runout added to the PES path, PES units.
+    """
+
+    path: str | Path | None = None
+    a_path: str | Path | None = None
+    d_path: str | Path | None = None
+    vib_path: str | Path | None = None
+    rro_path: str | Path | None = None
+    nrro_path: str | Path | None = None
+    a: str | int | None = None
+    d: str | int | None = None
+    vib: str | int | None = None
+    rro: str | int | None = None
+    nrro: str | int | None = None
+    fs: float | str | None = None
+    loop: bool = False
+    rro_hz: tuple[float, ...] = ()
+    rro_amplitude: float | tuple[float, ...] = 0.0
+    nrro_level: float = 0.0
+
+    def __post_init__(self) -> None:
+        paths = {s: getattr(self, f"{s}_path") for s in RECORD_SIGNALS}
+        if self.path is None and (paths["a"] is None or paths["d"] is None):
+            raise ScenarioError(
+                "give path (one .npz, .mat or .csv holding a and d) or both a_path and d_path"
+            )
+        for key in ("path", *(f"{s}_path" for s in RECORD_SIGNALS)):
+            v = getattr(self, key)
+            if v is not None and not (isinstance(v, (str, Path)) and str(v)):
+                raise ScenarioError(f"{key} must be a file path, got {v!r}")
+        for s in RECORD_SIGNALS:
+            v = getattr(self, s)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (str, int))):
+                raise ScenarioError(
+                    f"{s} must name the array in path (a name, or a column number), got {v!r}"
+                )
+        fs = self.fs
+        if fs is not None and not isinstance(fs, str) and not (_real(fs) and fs > 0):
+            raise ScenarioError(
+                f"fs must be the record's sample rate > 0 Hz or the name of the scalar holding "
+                f"it, got {fs!r}"
+            )
+        if not isinstance(self.loop, bool):
+            raise ScenarioError(f"loop must be true or false, got {self.loop!r}")
+        _check_runout(self)
+
+    @cached_property
+    def record(self):
+        """The opened :class:`~freqsep.library.signals_io.SignalRecord` (checked once)."""
+        from .signals_io import SignalsIOError, open_record
+
+        paths = {s: getattr(self, f"{s}_path") for s in RECORD_SIGNALS}
+        names = {s: getattr(self, s) for s in RECORD_SIGNALS if getattr(self, s) is not None}
+        try:
+            return open_record(
+                self.path,
+                paths={s: p for s, p in paths.items() if p is not None},
+                names=names,
+                fs=self.fs,
+            )
+        except SignalsIOError as exc:
+            raise ScenarioError(str(exc)) from None
+
+    @property
+    def samples(self) -> int:
+        """The record's length (the default run length)."""
+        return self.record.length
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickled without the opened record (memory maps, open streams): reopened on use."""
+        state = dict(self.__dict__)
+        state.pop("record", None)
+        return state
+
+
+class ArrayScenario:
+    """Signals given as arrays (or array-likes such as memory maps): ``signals`` maps ``"a"``
+    and ``"d"`` (and optionally ``"vib"``, ``"rro"``, ``"nrro"``) to 1-D records of one
+    length; ``fs`` their sample rate, checked against the run's if given. Otherwise as
+    :class:`FileScenario`."""
+
+    def __init__(
+        self,
+        signals: Mapping[str, Any],
+        *,
+        fs: float | None = None,
+        loop: bool = False,
+        source: str = "signals",
+        rro_hz: tuple[float, ...] = (),
+        rro_amplitude: float | tuple[float, ...] = 0.0,
+        nrro_level: float = 0.0,
+    ) -> None:
+        from .signals_io import SignalsIOError, record_from_arrays
+
+        missing = [s for s in ("a", "d") if s not in signals]
+        if missing:
+            raise ScenarioError(f"{source}: signal {missing[0]!r} is missing (need a and d)")
+        unknown = set(signals) - set(RECORD_SIGNALS)
+        if unknown:
+            raise ScenarioError(
+                f"{source}: unknown signal {sorted(unknown)[0]!r}; signals are "
+                f"{', '.join(RECORD_SIGNALS)}"
+            )
+        try:
+            self.record = record_from_arrays(dict(signals), fs=fs, source=source)
+        except SignalsIOError as exc:
+            raise ScenarioError(str(exc)) from None
+        self.fs = self.record.fs
+        self.loop = bool(loop)
+        self.rro_hz, self.rro_amplitude, self.nrro_level = rro_hz, rro_amplitude, nrro_level
+        _check_runout(self)
+
+    @property
+    def samples(self) -> int:
+        return self.record.length
+
+    def __repr__(self) -> str:
+        return f"ArrayScenario({self.record.source}, {self.samples} samples, fs={self.fs})"
+
+
+class _RecordSignals:
+    """A record (:class:`FileScenario`, :class:`ArrayScenario`) chunk by chunk: the record's
+    ``a`` and ``d`` exactly (float64), its runout arrays added to ``d``."""
+
+    def __init__(self, sc, P, S_D, n, fs, seed, method, exact_std, pass_chunk) -> None:
+        rec = sc.record
+        self.rec = rec
+        self.n = n
+        self.loop = sc.loop
+        if rec.fs is not None and abs(rec.fs - fs) > 1e-9 * fs:
+            raise ScenarioError(
+                f"{rec.source}: the record's sample rate is {rec.fs:g} Hz but the run's is "
+                f"{fs:g} Hz (the models' sample rate)"
+            )
+        if n > rec.length and not self.loop:
+            raise ScenarioError(
+                f"{rec.where('a')}: the record holds {rec.length} samples but the run asks for "
+                f"{n}: set samples <= {rec.length}, or loop = true to repeat the record"
+            )
+
+    prepared = True
+
+    def prepare(self) -> None:
+        """Nothing to prepare: a record has no normalisation."""
+
+    def start(self, whole: bool) -> None:
+        """Reading starts at the record's first sample."""
+
+    def _read(self, name: str, m: int, position: int) -> NDArray[np.float64]:
+        from .signals_io import read_chunk
+
+        x, length = self.rec.arrays[name], self.rec.length
+        parts, k, left = [], position % length, m
+        while left > 0:
+            take = min(left, length - k)
+            parts.append(read_chunk(x, k, take))
+            left -= take
+            k = 0
+        out = parts[0] if len(parts) == 1 else np.concatenate(parts)
+        if not np.all(np.isfinite(out)):
+            bad = int(np.flatnonzero(~np.isfinite(out))[0])
+            raise ScenarioError(
+                f"{self.rec.where(name)}: sample {(position + bad) % length} is {out[bad]} "
+                "(records must be finite)"
+            )
+        return out
+
+    def produce(self, m: int, position: int) -> ScenarioSignals:
+        arrays = self.rec.arrays
+        a = self._read("a", m, position)
+        d0 = self._read("d", m, position)
+        vib = self._read("vib", m, position) if "vib" in arrays else np.zeros(m)
+        runout = None
+        for name in ("rro", "nrro"):
+            if name in arrays:
+                r = self._read(name, m, position)
+                runout = r if runout is None else runout + r
+        if runout is None:
+            return ScenarioSignals(vib=vib, a=a, v_b=d0, n=np.zeros(m), d=d0.copy())
+        return ScenarioSignals(vib=vib, a=a, v_b=d0, n=runout, d=d0 + runout)
+
+    def normalisation(self) -> dict[str, Any]:
+        return {"source": self.rec.source, "record_samples": self.rec.length}

@@ -28,7 +28,10 @@ With ``spec.schedule.joint_dwell > 0`` (the optional joint phase) also::
 and ctrl{i} are FxRLSFollower blocks that take the joint controller's taps while they do not
 adapt (so that ctrl{i}.theta and the theta_q{i} probes show the taps in use).
 
-Every block of a role can be replaced through ``spec.blocks`` without editing this module.
+Every block of a role can be replaced through ``spec.blocks`` without editing this module; the
+variants freqsep ships are named in :data:`VARIANTS` (``[regions.blocks]`` in TOML, see
+:func:`variant`), and :func:`excitation_by_actuator` gives each actuator its own excitation
+(``[excitation.<actuator>]``).
 """
 
 from __future__ import annotations
@@ -42,6 +45,17 @@ from ..graphs import Graph
 from ..library import lti
 from ..library.filterbank import cosine_modulated_bank
 from .spec import FreqSepSpec, SpecError, region_bands
+
+MAX_TRACE_POINTS = 20_000
+"""The decimated probes (coefficients, region) keep at most this many points: a run longer
+than ``record_every * MAX_TRACE_POINTS`` samples records more coarsely, so that memory stays
+flat however long the run."""
+
+
+def record_decimation(spec: FreqSepSpec) -> int:
+    """Decimation of the coefficient and region probes: ``record_every``, coarser for long runs
+    (:data:`MAX_TRACE_POINTS`)."""
+    return max(int(spec.record_every), -(-int(spec.samples) // MAX_TRACE_POINTS))
 
 
 class Names:
@@ -81,9 +95,22 @@ class FreqSepGraph:
     error_delay: int
     names: type[Names] = Names
 
+    @property
+    def record_every(self) -> int:
+        """Samples between two points of the decimated probes (:func:`record_decimation`)."""
+        return record_decimation(self.spec)
+
     def identifier(self, i: int):
         """Region i's identifier block (its ``model_ba(theta)`` gives R_hat_i)."""
         return self.graph.blocks[Names.identifier(i)]
+
+    def region_of(self, block: str) -> int | None:
+        """The region whose blocks include ``block`` (``ident2``, ``probe:theta_q2``), or None."""
+        for i in range(len(self.spec.regions)):
+            own = {Names.identifier(i), Names.reference(i), Names.controller(i)}
+            if block in own or block.endswith(f"q{i}") or block.endswith(f"s{i}"):
+                return i
+        return None
 
 
 def region_filters(spec: FreqSepSpec) -> tuple[np.ndarray, list[tuple[float, float]]]:
@@ -206,7 +233,7 @@ def frequency_separation(
     if joint:
         _wire_joint(g, spec, n_q)
 
-    dec = spec.record_every
+    dec = record_decimation(spec)
     probe = Names.probe
     g.add(probe("pes"), blocks.Probe())
     g.connect("e", probe("pes"))
@@ -228,6 +255,8 @@ def _add_region(g: Graph, spec: FreqSepSpec, i: int, act: str, j: int, delay: in
     r = spec.regions[i]
     if "identifier" in factories:
         ident = factories["identifier"](r, i, spec)
+    elif r.lambda_m is not None or r.p0_m is not None:
+        ident = split_identifier(r)
     else:
         ident = blocks.SubbandIdentifier(
             r.n_a, r.n_b, r.n_m, lam=r.lambda_s, p0=r.p0_s, trace_max=r.trace_max
@@ -241,6 +270,8 @@ def _add_region(g: Graph, spec: FreqSepSpec, i: int, act: str, j: int, delay: in
     else:
         kind = blocks.FxRLSFollower if spec.schedule.joint_dwell > 0 else blocks.FxRLSController
         ctrl = kind(r.n_q, lam=r.lambda_q, p0=r.p0_q, trace_max=r.trace_max, delay=delay)
+    if r.theta0_q is not None:
+        _initial_taps(ctrl, r, i)
     idn, xrn, ctn = Names.identifier(i), Names.reference(i), Names.controller(i)
     g.add(f"{idn}", ident)
     g.add(f"{xrn}", xref)
@@ -298,3 +329,244 @@ def _wire_joint(g: Graph, spec: FreqSepSpec, n_q: int) -> None:
         )
         if g.blocks[f"{Names.controller(i)}"].input("theta_joint") is not None:
             g.connect(f"joint.theta{i}", f"{Names.controller(i)}.theta_joint")
+
+
+# ------------------------------------------------------------------ variants by name
+
+
+def error_delay(spec: FreqSepSpec) -> int:
+    """The delay ``D`` of a controller's filtered reference: the bank's delay ``(L-1)//2`` with
+    the subband error (``schedule.error = "subband"``), 0 with the full-band PES."""
+    return (spec.bank_taps - 1) // 2 if spec.schedule.error == "subband" else 0
+
+
+def split_identifier(r, **extra) -> blocks.SplitRLSIdentifier:
+    """The region's identifier with [A, B] (``lambda_s``, ``p0_s``) and M (``lambda_m``,
+    ``p0_m``; default the same) adapted apart; ``trace_max`` bounds both parts."""
+    return blocks.SplitRLSIdentifier(
+        r.n_a,
+        r.n_b,
+        r.n_m,
+        lam_ab=r.lambda_s,
+        lam_m=r.lambda_s if r.lambda_m is None else r.lambda_m,
+        p0_ab=r.p0_s,
+        p0_m=r.p0_s if r.p0_m is None else r.p0_m,
+        trace_max_ab=r.trace_max,
+        trace_max_m=r.trace_max,
+        **extra,
+    )
+
+
+def _initial_taps(ctrl, r, i: int) -> None:
+    theta = ctrl.state.get("theta")
+    if theta is None or theta.shape != (r.n_q,):
+        raise SpecError(
+            f"regions[{i}].theta0_q: the controller block {ctrl.kind} has no theta of "
+            f"{r.n_q} taps to start from"
+        )
+    ctrl.state["theta"] = np.array(r.theta0_q, dtype=np.float64)
+
+
+def _rls_identifier(r, i, spec, **kw):
+    if r.lambda_m is not None or r.p0_m is not None:
+        return split_identifier(r, **kw)
+    return blocks.SubbandIdentifier(
+        r.n_a, r.n_b, r.n_m, lam=r.lambda_s, p0=r.p0_s, trace_max=r.trace_max, **kw
+    )
+
+
+def _rls_controller(r, i, spec, **kw):
+    kind = blocks.FxRLSFollower if spec.schedule.joint_dwell > 0 else blocks.FxRLSController
+    return kind(
+        r.n_q, lam=r.lambda_q, p0=r.p0_q, trace_max=r.trace_max, delay=error_delay(spec), **kw
+    )
+
+
+VARIANTS = {
+    "identifier": {
+        "rls": (
+            _rls_identifier,
+            "SubbandIdentifier (one RLS; SplitRLSIdentifier when lambda_m or p0_m is given)",
+        ),
+        "split_rls": (
+            lambda r, i, spec, **kw: split_identifier(r, **kw),
+            "SplitRLSIdentifier: [A, B] and M by two RLS (lambda_s/p0_s, lambda_m/p0_m)",
+        ),
+        "nlms": (
+            lambda r, i, spec, **kw: blocks.NLMSIdentifier(r.n_a, r.n_b, r.n_m, **kw),
+            "NLMSIdentifier (parameters mu, delta)",
+        ),
+    },
+    "reference": {
+        "model": (
+            lambda r, i, spec, **kw: blocks.FilteredReference(r.n_a, r.n_b, r.n_m, **kw),
+            "FilteredReference x_i = R_hat_i a_i (parameter max_pole_radius)",
+        ),
+    },
+    "controller": {
+        "rls": (_rls_controller, "FxRLSController (lambda_q, p0_q, trace_max)"),
+        "nlms": (
+            lambda r, i, spec, **kw: blocks.FxNLMSController(r.n_q, delay=error_delay(spec), **kw),
+            "FxNLMSController (parameters mu, delta, decay, decay_every)",
+        ),
+    },
+}
+"""Block variants by role and name: ``(factory(region_spec, index, spec, **params), what)``.
+The defaults are ``identifier = "rls"``, ``reference = "model"``, ``controller = "rls"``."""
+
+
+class variant:  # noqa: N801 - used like a function: blocks={"controller": variant(...)}
+    """A ``spec.blocks`` factory for the shipped variant ``kind`` of ``role``
+    (:data:`VARIANTS`), e.g. ``variant("controller", "nlms", mu=2e-3)``.
+
+    Each parameter is one value for every region or a list with one value per region
+    (``decay=[0.98, 1, 1, 1]``). A picklable object, not a closure, so specs can be sent to
+    worker processes.
+    """
+
+    def __init__(self, role: str, kind: str, **params) -> None:
+        if role not in VARIANTS:
+            raise SpecError(
+                f"blocks: role {role!r} has no variants by name; roles: {', '.join(VARIANTS)}"
+            )
+        if kind not in VARIANTS[role]:
+            raise SpecError(
+                f"blocks.{role}: unknown variant {kind!r}; variants: "
+                + ", ".join(f"'{k}' ({v[1]})" for k, v in VARIANTS[role].items())
+            )
+        self.role, self.kind, self.params = role, kind, dict(params)
+
+    def __call__(self, r, i, spec):
+        n = len(spec.regions)
+        kw = {}
+        for key, v in self.params.items():
+            if isinstance(v, (list, tuple)):
+                if len(v) != n:
+                    raise SpecError(
+                        f"blocks.{self.role}.{key}: {len(v)} values for {n} regions (give one "
+                        "value, or one per region)"
+                    )
+                v = v[i]
+            kw[key] = v
+        if self.role == "controller" and r.theta0_q is not None and self.kind == "nlms":
+            kw.setdefault("theta0", r.theta0_q)
+        try:
+            return VARIANTS[self.role][self.kind][0](r, i, spec, **kw)
+        except TypeError as exc:
+            raise SpecError(f"blocks.{self.role} = {self.kind!r}: {exc}") from None
+        except blocks.BlockError as exc:
+            raise SpecError(f"blocks.{self.role} = {self.kind!r}, regions[{i}]: {exc}") from None
+
+    def __repr__(self) -> str:
+        args = "".join(f", {k}={v!r}" for k, v in self.params.items())
+        return f"variant({self.role!r}, {self.kind!r}{args})"
+
+
+EXCITATION_KINDS = {
+    "white": "white noise (the default)",
+    "band": "white noise through the bank filters of 'bands' (default: the active region's)",
+    "file": "the sequence in 'path' ('key' names the array), optionally through 'bands'",
+}
+"""``[excitation.<actuator>] kind`` values."""
+
+
+@dataclass(frozen=True)
+class ExcitationVariant:
+    """One actuator's excitation ``u_E = level w`` (``level`` from the scheduler: the active
+    region's ``excitation``).
+
+    * ``kind``: ``"white"``, ``"band"`` or ``"file"`` (:data:`EXCITATION_KINDS`);
+    * ``bands``: bank band indices whose filters (summed) shape the excitation, fixed for the
+      whole run (``"band"``: default the active region's filter; ``"file"``: optional);
+    * ``path``, ``key``: ``"file"``: the unit sequence ``w`` (``.npy``, or ``key`` of a
+      ``.npz``/``.mat``/``.csv``), read run by run (:class:`~freqsep.blocks.RecordedExcitation`),
+      at least ``samples`` long;
+    * ``seed``: the white sequence's seed (default ``spec.seed + 7919``, as every actuator).
+    """
+
+    kind: str = "white"
+    bands: tuple[int, ...] | None = None
+    path: str | None = None
+    key: str | int | None = None
+    seed: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in EXCITATION_KINDS:
+            raise SpecError(
+                f"kind: must be one of {', '.join(map(repr, EXCITATION_KINDS))}, got {self.kind!r}"
+            )
+        if self.bands is not None:
+            b = tuple(self.bands) if isinstance(self.bands, (list, tuple)) else self.bands
+            if (
+                not isinstance(b, tuple)
+                or not b
+                or not all(
+                    isinstance(x, (int, np.integer)) and not isinstance(x, bool) and x >= 0
+                    for x in b
+                )
+            ):
+                raise SpecError(f"bands: must be a list of bank band indices, got {self.bands!r}")
+            object.__setattr__(self, "bands", tuple(int(x) for x in b))
+        if self.kind == "file" and not self.path:
+            raise SpecError("path: kind = 'file' needs the path of the excitation sequence")
+        if self.kind != "file" and (self.path is not None or self.key is not None):
+            raise SpecError(f"path, key: only with kind = 'file', not {self.kind!r}")
+        if self.seed is not None and (
+            isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0
+        ):
+            raise SpecError(f"seed: must be a whole number >= 0, got {self.seed!r}")
+
+
+class excitation_by_actuator:  # noqa: N801 - a factory, used like a function
+    """The ``spec.blocks["excitation"]`` factory giving each actuator its own
+    :class:`ExcitationVariant` (actuators not named keep the default white excitation)."""
+
+    def __init__(self, variants: dict[str, ExcitationVariant]) -> None:
+        self.variants = dict(variants)
+
+    def __call__(self, spec: FreqSepSpec, act: str):
+        if act not in self.variants:
+            return _excitation(spec, ExcitationVariant(), act)
+        return _excitation(spec, self.variants[act], act)
+
+    def check(self, spec: FreqSepSpec) -> None:
+        unknown = set(self.variants) - set(spec.actuator_names)
+        if unknown:
+            raise SpecError(
+                f"excitation.{sorted(unknown)[0]}: unknown actuator; the drive has: "
+                f"{', '.join(spec.actuator_names)}"
+            )
+
+    def __repr__(self) -> str:
+        return f"excitation_by_actuator({self.variants!r})"
+
+
+def _excitation(spec: FreqSepSpec, v: ExcitationVariant, act: str):
+    key = f"excitation.{act}"
+    n_bands, _, _ = region_bands(spec)
+    H, _ = region_filters(spec)
+    taps = None
+    if v.bands is not None:
+        bad = [b for b in v.bands if b >= n_bands]
+        if bad:
+            raise SpecError(f"{key}.bands: band {bad[0]} is not one of the bank's 0..{n_bands - 1}")
+        bank = cosine_modulated_bank(n_bands, spec.bank_taps)
+        h = bank[list(v.bands)].sum(axis=0)
+        taps = np.tile(h, (H.shape[0], 1))  # the same filter whichever region is active
+    elif v.kind == "band" or (v.kind == "white" and spec.schedule.band_limited_excitation):
+        taps = H
+    unit = spec.schedule.joint_dwell > 0
+    if v.kind == "file":
+        from ..library.signals_io import SignalsIOError, open_array
+
+        try:
+            source = open_array(v.path, v.key)
+        except SignalsIOError as exc:
+            raise SpecError(f"{key}.path: {exc}") from None
+        if len(source) < spec.samples:
+            raise SpecError(
+                f"{key}.path: {v.path} holds {len(source)} samples, the run needs {spec.samples}"
+            )
+        return blocks.RecordedExcitation(source, taps=taps, unit_output=unit)
+    seed = spec.seed + 7919 if v.seed is None else v.seed
+    return blocks.Excitation(seed=seed, taps=taps, unit_output=unit)

@@ -9,10 +9,12 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..graphs.errors import NonFiniteError
 from ..graphs.simulation import progress_printer
 from ..library import evaluation, lti
 from ..library.scenario import signal_stream
@@ -135,19 +137,26 @@ def run_experiment(
     evaluate: bool = True,
     on_phase: Any = None,
     chunk: int = CHUNK,
+    save_signals: str | Path | None = None,
 ) -> ExperimentResult:
     """Simulate ``config`` and (by default) evaluate it against the true models.
 
+    ``save_signals``: path of a ``signals.npz`` to write (see :data:`SAVED_SIGNALS`), chunk
+    by chunk, so memory stays flat; ``None`` (default) saves nothing.
+
     The run streams: each chunk of the scenario's signals is generated, simulated and
     evaluated before the next, so memory does not grow with ``spec.samples``. ``on_phase``
-    (optional) is called with ``"compile"``, ``"simulation"``, ``"evaluation"`` as each starts.
+    (optional) is called with ``"signals"``, ``"compile"``, ``"simulation"``, ``"evaluation"``
+    as each starts.
     """
     spec = config.spec
     n = int(spec.samples)
     phase = on_phase or (lambda name: None)
     timings = dict.fromkeys(("compile", "signal", "simulation", "evaluation"), 0.0)
+    phase("signals")
     t0 = time.perf_counter()
     stream = signal_stream(spec.vibration, spec.P, spec.S_D, n, spec.fs, spec.seed)
+    stream.prepare()  # the whole-run normalisations, by streaming passes
     timings["signal"] += time.perf_counter() - t0
 
     phase("compile")
@@ -178,6 +187,7 @@ def run_experiment(
     kept: dict[str, list[np.ndarray]] = {}
     done = -1
     report = progress_printer(n) if progress else None
+    saver = None if save_signals is None else _SignalSaver(save_signals, n, acts, names)
     phase("simulation")
     k = 0
     while k < n:
@@ -185,11 +195,16 @@ def run_experiment(
         t0 = time.perf_counter()
         sig = stream.next(m)
         t1 = time.perf_counter()
-        rec = sim.run(m, inputs={"a": sig.a, "d": sig.d})
+        try:
+            rec = sim.run(m, inputs={"a": sig.a, "d": sig.d})
+        except NonFiniteError as exc:
+            raise _explained(exc, built, sim) from None
         t2 = time.perf_counter()
         if done < 0:
             done = _schedule_done(sim.state(names.scheduler)["events"])
         e = rec[pes]
+        if saver is not None:
+            saver.update(sig, rec)
         rms_d.update(sig.d)
         rms_e.update(e)
         peaks.update(k, sig.d, e, done)
@@ -207,6 +222,9 @@ def run_experiment(
             report(k, n)
     if report:
         sys.stderr.write("\n")
+    if saver is not None:
+        start = evaluation.evaluation_window(n, done, config.evaluation).start
+        saver.close(fs=spec.fs, eval_start=start)
     events = sim.state(names.scheduler)["events"]
     res = ExperimentResult(
         config=config,
@@ -238,6 +256,73 @@ def run_experiment(
         res.metrics[f"{key}_seconds"] = v
     res.metrics["figure_seconds"] = 0.0  # the command line times its figures
     return res
+
+
+def _explained(exc: NonFiniteError, built: FreqSepGraph, sim) -> NonFiniteError:
+    """The stop said in the terms of the algorithm: the region, the block and the cause."""
+    i = built.region_of(exc.block or "")
+    if i is None:
+        return exc
+    theta = sim.state(built.names.identifier(i))["theta"]
+    b, a = built.identifier(i).model_ba(theta)
+    poles = np.roots(a) if np.all(np.isfinite(a)) and a.size > 1 else np.array([])
+    if not np.all(np.isfinite(theta)):
+        cause = "its identified model is not finite (the identifier diverged)"
+    elif poles.size and np.max(np.abs(poles)) >= 1.0:
+        p = poles[np.argmax(np.abs(poles))]
+        cause = (
+            f"identified model unstable (pole at z = {p.real:.3g}{p.imag:+.3g}j, "
+            f"|z| = {abs(p):.4g})"
+        )
+    else:
+        cause = "the adaptation diverged"
+    return NonFiniteError(
+        f"region {i}: {cause}; block '{exc.block}' output '{exc.port}' became NaN or Inf at "
+        f"sample {exc.sample}",
+        block=exc.block,
+        port=exc.port,
+        sample=exc.sample,
+    )
+
+
+SAVED_SIGNALS = {
+    "a": "accelerometer signal (the simulation's input)",
+    "d": "PES without feed-forward (the simulation's input)",
+    "e": "PES with feed-forward (probe 'probe:pes')",
+    "u_<actuator>": "command of each actuator, excitation included (probe 'probe:u:<actuator>')",
+    "fs": "sample rate [Hz] (scalar)",
+    "eval_start": "first sample of the evaluation window (scalar; the window is [eval_start, end))",
+}
+"""Arrays of ``signals.npz`` (``run_experiment(..., save_signals=PATH)``)."""
+
+
+class _SignalSaver:
+    """``signals.npz`` written chunk by chunk (:class:`~freqsep.library.signals_io.NpzWriter`)."""
+
+    def __init__(self, path: str | Path, n: int, acts, names) -> None:
+        from ..library.signals_io import NpzWriter
+
+        self.probes = {"e": names.probe("pes")} | {
+            f"u_{act}": names.probe(f"u:{act}") for act in acts
+        }
+        self.writer = NpzWriter(Path(path), dict.fromkeys(("a", "d", *self.probes), n))
+        self.closed = False
+
+    def update(self, sig, rec: dict[str, np.ndarray]) -> None:
+        self.writer.write("a", sig.a)
+        self.writer.write("d", sig.d)
+        for key, probe in self.probes.items():
+            self.writer.write(key, rec[probe])
+
+    def close(self, *, fs: float, eval_start: int) -> Path:
+        self.writer.scalar("fs", np.float64(fs))
+        self.writer.scalar("eval_start", np.int64(eval_start))
+        self.closed = True
+        return self.writer.close()
+
+    def __del__(self) -> None:  # a run that stopped early leaves no parts behind
+        if not getattr(self, "closed", True):
+            self.writer.abort()
 
 
 class _WindowPeaks:

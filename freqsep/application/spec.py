@@ -24,11 +24,26 @@ class SpecError(ValueError):
 class RegionSpec:
     """One frequency region: its band, actuator, model orders and adaptation settings.
 
-    ``band_hz`` None means "the i-th of the uniform bands". ``n_a``, ``n_b``, ``n_m``: orders of
-    A, B and the disturbance term M of the region's ARX model; ``n_q``: taps of W_i.
-    ``lambda_s`` / ``lambda_q``: forgetting factors of the identifier and the controller;
-    ``p0_s`` / ``p0_q``: their initial covariances (times the identity). ``excitation``: level
-    (standard deviation, actuator units) of the white excitation while the region identifies.
+    * ``actuator``: name of the actuator that drives the region (a key of ``actuators``);
+    * ``band_hz``: ``(lo, hi)`` edges in Hz; None means "the i-th of the uniform bands";
+    * ``n_a``, ``n_b``, ``n_m``: orders of A, B and the disturbance term M of the region's ARX
+      model (whole numbers >= 1);
+    * ``n_q``: taps of the region's FIR controller W_i (the same in every region);
+    * ``lambda_s``: forgetting factor of the identifier, in (0, 1];
+    * ``lambda_q``: forgetting factor of the controller, in (0, 1];
+    * ``p0_s``: initial covariance of the identifier (times the identity), > 0;
+    * ``p0_q``: initial covariance of the controller (times the identity), > 0;
+    * ``trace_max``: largest trace of a covariance (larger ones are rescaled), > 0;
+    * ``excitation``: level (standard deviation, actuator units) of the white excitation
+      while the region identifies, 0 <= level <= the actuator's ``max_command``;
+    * ``bands``: the region as a set of adjacent bands of the bank, by index from 0 (the
+      bank has ``bank_bands`` bands), instead of ``band_hz``; bands no region takes are not
+      controlled (e.g. ``[0]``, ``[2]``, ``[4]``, ``[6]`` of a 7-band bank);
+    * ``lambda_m``: forgetting factor of the identifier's M part, in (0, 1]; given (or with
+      ``p0_m``), the [A, B] part keeps ``lambda_s`` and ``p0_s`` and the two parts are
+      identified apart (:class:`~freqsep.blocks.SplitRLSIdentifier`); default: one RLS;
+    * ``p0_m``: initial covariance of the identifier's M part (times the identity), > 0;
+    * ``theta0_q``: initial taps of the controller W_i (``n_q`` numbers; default zeros).
     """
 
     actuator: str
@@ -43,15 +58,70 @@ class RegionSpec:
     p0_q: float = 1e2
     trace_max: float = 1e6
     excitation: float = 1.0
+    bands: tuple[int, ...] | int | None = None
+    lambda_m: float | None = None
+    p0_m: float | None = None
+    theta0_q: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        b = self.bands
+        if b is not None and not isinstance(b, tuple):
+            object.__setattr__(self, "bands", (b,) if _is_whole(b) else _as_tuple(b))
+        t = self.theta0_q
+        if t is not None and not isinstance(t, tuple):
+            object.__setattr__(self, "theta0_q", _as_tuple(t))
+
+
+def _as_tuple(v: Any) -> Any:
+    """A list or array as a tuple (anything else as it is, for validation to reject)."""
+    if isinstance(v, (list, np.ndarray)):
+        return tuple(v.tolist() if isinstance(v, np.ndarray) else v)
+    return v
+
+
+def _check_region_extras(r: RegionSpec, key: str) -> None:
+    """``bands``, ``lambda_m``, ``p0_m``, ``theta0_q`` of one region (key: ``regions[i]``)."""
+    if r.bands is not None:
+        if not isinstance(r.bands, tuple) or not r.bands or not all(map(_is_whole, r.bands)):
+            raise SpecError(
+                f"{key}.bands: must be a list of bank band indices (whole numbers >= 0), "
+                f"got {r.bands!r}"
+            )
+        if r.band_hz is not None:
+            raise SpecError(f"{key}: give band_hz or bands, not both")
+    if r.lambda_m is not None:
+        _in_unit_interval(r.lambda_m, f"{key}.lambda_m")
+    if r.p0_m is not None:
+        _positive(r.p0_m, f"{key}.p0_m")
+    if r.theta0_q is not None:
+        t = r.theta0_q
+        if not isinstance(t, tuple) or not all(map(_is_number, t)):
+            raise SpecError(f"{key}.theta0_q: must be a list of {r.n_q} finite taps, got {t!r}")
+        if len(t) != r.n_q:
+            raise SpecError(f"{key}.theta0_q: has {len(t)} taps, n_q = {r.n_q}")
 
 
 @dataclass(frozen=True)
 class ScheduleSpec:
     """Algorithm 1's schedule (see :class:`~freqsep.blocks.RegionScheduler`).
 
-    ``error``: ``"subband"`` (FxRLS on e_i with x_i delayed by the bank delay) or
-    ``"fullband"`` (FxRLS on the PES e). ``band_limited_excitation``: filter the excitation
-    with the active region's bank filter.
+    * ``mode``: ``"sequential"`` (one region after another, Algorithm 1) or ``"simultaneous"``
+      (every region at once);
+    * ``warmup``: samples of identification (with excitation) before a region's controller
+      starts;
+    * ``min_dwell``: fewest samples of a region's controller phase before it may freeze;
+    * ``max_dwell``: most samples of a region's controller phase (then it freezes anyway);
+    * ``check_every``: samples between two convergence checks of the active controller;
+    * ``tol``: relative change of W_i between two checks below which it counts as converged;
+    * ``identify_during_control``: keep identifying while the controller adapts;
+    * ``excite_during_control``: keep the excitation on while the controller adapts;
+    * ``error``: ``"subband"`` (FxRLS on e_i with x_i delayed by the bank delay) or
+      ``"fullband"`` (FxRLS on the PES e);
+    * ``band_limited_excitation``: filter the excitation with the active region's bank filter;
+    * ``joint_dwell``: samples of the optional joint phase (0: none, see below);
+    * ``reference_taps``: taps of the joint phase's cross-correlation models G_i of R;
+    * ``p0_joint``: initial covariance of the joint FxRLS (times the identity);
+    * ``lambda_joint``: forgetting factor of the joint FxRLS (default: region 0's ``lambda_q``).
 
     Optional joint phase (off with ``joint_dwell = 0``, the default): during each region's
     warm-up a ``reference_taps``-tap FIR model G_i of its actuator's R is also estimated by
@@ -80,6 +150,11 @@ class ScheduleSpec:
     lambda_joint: float | None = None
 
 
+MAX_COMMAND = 1e6
+"""Generic limit of a command level (actuator units) for an actuator without its own
+``max_command``: far above any excitation an identification needs (levels of order 1-100 in
+the examples), far below the levels where the PES stops being meaningful in float64."""
+
 BlockFactory = Callable[..., Any]
 ROLES = ("identifier", "reference", "controller", "scheduler", "excitation")
 """Roles whose block ``FreqSepSpec.blocks`` can replace."""
@@ -97,6 +172,9 @@ class FreqSepSpec:
     replace the default block of a role (``"identifier"``, ``"reference"``, ``"controller"``,
     ``"scheduler"``, ``"excitation"``), called as ``factory(region_spec, index, spec)`` (the
     scheduler and excitation factories get ``(spec,)`` / ``(spec, actuator)``).
+    ``max_command``: the largest command level (actuator units) per actuator name; an
+    actuator not in it has the generic limit :data:`MAX_COMMAND` (1e6). A region's
+    ``excitation`` above its actuator's limit is an error.
     """
 
     fs: float
@@ -113,6 +191,7 @@ class FreqSepSpec:
     record_every: int = 100
     blocks: Mapping[str, BlockFactory] = field(default_factory=dict)
     name: str = "freqsep"
+    max_command: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         check_spec(self)
@@ -129,19 +208,62 @@ class FreqSepSpec:
         names = self.actuator_names
         return [names.index(r.actuator) for r in self.regions]
 
+    def command_limit(self, actuator: str) -> float:
+        """The largest command level of ``actuator`` (``max_command``, else :data:`MAX_COMMAND`)."""
+        return float(self.max_command.get(actuator, MAX_COMMAND))
+
+
+def _is_whole(v: Any) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+
+def _is_number(v: Any) -> bool:
+    return (
+        isinstance(v, (int, float, np.integer, np.floating))
+        and not isinstance(v, (bool, np.bool_))
+        and bool(np.isfinite(v))
+    )
+
+
+def _whole(v: Any, key: str, minimum: int, why: str = "") -> None:
+    if not _is_whole(v) or v < minimum:
+        raise SpecError(f"{key}: must be a whole number >= {minimum}{why}, got {v!r}")
+
+
+def _in_unit_interval(v: Any, key: str) -> None:
+    if not (_is_number(v) and 0.0 < v <= 1.0):
+        raise SpecError(f"{key}: must be in (0, 1], got {v!r}")
+
+
+def _positive(v: Any, key: str) -> None:
+    if not (_is_number(v) and v > 0):
+        raise SpecError(f"{key}: must be a positive number, got {v!r}")
+
 
 def check_spec(spec: FreqSepSpec) -> None:
-    """Raise :class:`SpecError` naming the key when the description is inconsistent."""
-    if not (np.isfinite(spec.fs) and spec.fs > 0):
+    """Raise :class:`SpecError` naming the key when the description is inconsistent.
+
+    Whole numbers must be integers (not booleans, not floats), numbers finite reals (not
+    booleans), flags booleans.
+    """
+    if not (_is_number(spec.fs) and spec.fs > 0):
         raise SpecError(f"fs: must be a positive sample rate in Hz, got {spec.fs!r}")
     if not spec.actuators:
         raise SpecError("actuators: give at least one actuator name -> R model")
     if not spec.regions:
         raise SpecError("regions: give at least one region")
+    if not isinstance(spec.name, str) or not spec.name:
+        raise SpecError(f"name: must be a non-empty string, got {spec.name!r}")
     unknown = set(spec.blocks) - set(ROLES)
     if unknown:
         raise SpecError(f"blocks: unknown role(s) {sorted(unknown)}; roles are {', '.join(ROLES)}")
     names = spec.actuator_names
+    for act, limit in dict(spec.max_command).items():
+        if act not in names:
+            raise SpecError(
+                f"max_command: unknown actuator {act!r}; the drive has: {', '.join(names)}"
+            )
+        _positive(limit, f"max_command.{act}")
     for i, r in enumerate(spec.regions):
         key = f"regions[{i}]"
         if r.actuator not in names:
@@ -150,19 +272,20 @@ def check_spec(spec: FreqSepSpec) -> None:
                 f"the drive has: {', '.join(names)}"
             )
         for order in ("n_a", "n_b", "n_m", "n_q"):
-            v = getattr(r, order)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-                raise SpecError(f"{key}.{order}: must be a whole number >= 1, got {v!r}")
+            _whole(getattr(r, order), f"{key}.{order}", 1)
         for lam in ("lambda_s", "lambda_q"):
-            v = getattr(r, lam)
-            if not (isinstance(v, (int, float)) and 0.0 < v <= 1.0):
-                raise SpecError(f"{key}.{lam}: must be in (0, 1], got {v!r}")
+            _in_unit_interval(getattr(r, lam), f"{key}.{lam}")
         for pos in ("p0_s", "p0_q", "trace_max"):
-            v = getattr(r, pos)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
-                raise SpecError(f"{key}.{pos}: must be a positive number, got {v!r}")
-        if not (isinstance(r.excitation, (int, float)) and r.excitation >= 0):
-            raise SpecError(f"{key}.excitation: must be a level >= 0, got {r.excitation!r}")
+            _positive(getattr(r, pos), f"{key}.{pos}")
+        if not (_is_number(r.excitation) and r.excitation >= 0):
+            raise SpecError(f"{key}.excitation: must be a finite level >= 0, got {r.excitation!r}")
+        _check_region_extras(r, key)
+        limit = spec.command_limit(r.actuator)
+        if r.excitation > limit:
+            raise SpecError(
+                f"{key}.excitation: {r.excitation:g} is above the {r.actuator!r} actuator's "
+                f"limit max_command = {limit:g} (actuator units)"
+            )
     if any(r.n_q != spec.regions[0].n_q for r in spec.regions):
         raise SpecError("regions.n_q: every region must have the same n_q (the scheduler's input)")
     s = spec.schedule
@@ -171,42 +294,35 @@ def check_spec(spec: FreqSepSpec) -> None:
     if s.error not in ("subband", "fullband"):
         raise SpecError(f"schedule.error: must be 'subband' or 'fullband', got {s.error!r}")
     for key in ("warmup", "max_dwell", "check_every"):
-        v = getattr(s, key)
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise SpecError(f"schedule.{key}: must be a whole number >= 1, got {v!r}")
-    if not isinstance(s.min_dwell, (int, np.integer)) or s.min_dwell < 0:
-        raise SpecError(f"schedule.min_dwell: must be a whole number >= 0, got {s.min_dwell!r}")
-    if not (isinstance(s.tol, (int, float)) and s.tol > 0):
-        raise SpecError(f"schedule.tol: must be a number > 0, got {s.tol!r}")
+        _whole(getattr(s, key), f"schedule.{key}", 1)
+    _whole(s.min_dwell, "schedule.min_dwell", 0)
+    _positive(s.tol, "schedule.tol")
+    for flag in (
+        "identify_during_control",
+        "excite_during_control",
+        "band_limited_excitation",
+    ):
+        v = getattr(s, flag)
+        if not isinstance(v, (bool, np.bool_)):
+            raise SpecError(f"schedule.{flag}: must be true or false, got {v!r}")
     _check_joint(spec)
-    if not isinstance(spec.bank_taps, (int, np.integer)) or spec.bank_taps < 2 * len(spec.regions):
-        raise SpecError(
-            f"bank_taps: must be a whole number >= {2 * len(spec.regions)} "
-            f"(twice the number of bands), got {spec.bank_taps!r}"
-        )
-    if not isinstance(spec.samples, (int, np.integer)) or spec.samples < 1:
-        raise SpecError(f"samples: must be a whole number >= 1, got {spec.samples!r}")
-    if not isinstance(spec.record_every, (int, np.integer)) or spec.record_every < 1:
-        raise SpecError(f"record_every: must be a whole number >= 1, got {spec.record_every!r}")
+    n_bands = len(spec.regions)
+    _whole(spec.bank_taps, "bank_taps", 2 * n_bands, " (twice the number of bands)")
+    if spec.bank_bands is not None:
+        _whole(spec.bank_bands, "bank_bands", 1)
+    _whole(spec.samples, "samples", 1)
+    _whole(spec.seed, "seed", 0)
+    _whole(spec.record_every, "record_every", 1)
     region_bands(spec)
 
 
 def _check_joint(spec: FreqSepSpec) -> None:
     s = spec.schedule
-    v = s.joint_dwell
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
-        raise SpecError(
-            f"schedule.joint_dwell: must be a whole number >= 0 (0: no joint phase), got {v!r}"
-        )
-    v = s.reference_taps
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-        raise SpecError(f"schedule.reference_taps: must be a whole number >= 1, got {v!r}")
-    v = s.p0_joint
-    if isinstance(v, bool) or not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
-        raise SpecError(f"schedule.p0_joint: must be a positive number, got {v!r}")
-    v = s.lambda_joint
-    if v is not None and not (isinstance(v, (int, float)) and 0.0 < v <= 1.0):
-        raise SpecError(f"schedule.lambda_joint: must be in (0, 1], got {v!r}")
+    _whole(s.joint_dwell, "schedule.joint_dwell", 0, " (0: no joint phase)")
+    _whole(s.reference_taps, "schedule.reference_taps", 1)
+    _positive(s.p0_joint, "schedule.p0_joint")
+    if s.lambda_joint is not None:
+        _in_unit_interval(s.lambda_joint, "schedule.lambda_joint")
     if s.joint_dwell == 0:
         return
     if s.mode != "sequential":
@@ -237,7 +353,10 @@ def region_bands(spec: FreqSepSpec) -> tuple[int, list[list[int]], list[tuple[fl
 
     Uniform regions: region i is band i of a ``len(regions)``-band bank. Explicit ``band_hz``:
     edges on the grid ``fs / (2 * bank_bands)``; a region is the union of the bands it covers.
+    ``bands`` (band indices, :func:`_bands_by_index`): the same, given by index.
     """
+    if any(r.bands is not None for r in spec.regions):
+        return _bands_by_index(spec)
     nyq = spec.fs / 2
     explicit = [r.band_hz is not None for r in spec.regions]
     if not any(explicit):
@@ -279,4 +398,40 @@ def region_bands(spec: FreqSepSpec) -> tuple[int, list[list[int]], list[tuple[fl
             used[m] = i
         cover.append(bands)
         edges.append((lo, hi))
+    return n, cover, edges
+
+
+def _bands_by_index(spec: FreqSepSpec) -> tuple[int, list[list[int]], list[tuple[float, float]]]:
+    """:func:`region_bands` for regions given as sets of bank bands (``RegionSpec.bands``).
+
+    Every region gives ``bands`` (adjacent indices ``0 .. bank_bands - 1``, each band in one
+    region at most); bands no region takes are left out. Edges: ``[min, max + 1]`` times the
+    grid step ``fs / (2 * bank_bands)``.
+    """
+    n = spec.bank_bands
+    if n is None:
+        raise SpecError("bank_bands: regions given by bands need the bank's number of bands")
+    step = spec.fs / 2 / n
+    cover: list[list[int]] = []
+    edges: list[tuple[float, float]] = []
+    used: dict[int, int] = {}
+    for i, r in enumerate(spec.regions):
+        key = f"regions[{i}].bands"
+        if r.bands is None:
+            raise SpecError(f"{key}: give bands for every region or for none")
+        bands = sorted(int(b) for b in r.bands)
+        for m in bands:
+            if not 0 <= m < n:
+                raise SpecError(f"{key}: band {m} is not one of the bank's bands 0..{n - 1}")
+            if m in used:
+                who = "appears twice" if used[m] == i else f"is also in regions[{used[m]}]"
+                raise SpecError(f"{key}: band {m} {who}")
+            used[m] = i
+        if bands != list(range(bands[0], bands[-1] + 1)):
+            raise SpecError(
+                f"{key}: bands {bands} are not adjacent; a region is one run of adjacent "
+                "bands (give one region per run)"
+            )
+        cover.append(bands)
+        edges.append((bands[0] * step, (bands[-1] + 1) * step))
     return n, cover, edges

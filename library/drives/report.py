@@ -165,14 +165,14 @@ def plot_drive(drive: Drive, out_dir: str | Path) -> list[Path]:
     f = _grid(drive.fs, 2000)
     written = []
     for key, model in drive.paths.items():
-        fig = Figure(figsize=(7, 5))
+        fig = Figure(figsize=(7, 5), layout="constrained")
         FigureCanvasAgg(fig)
         _bode(fig, f, {key: model.freqresp(f)}, f"{drive.name}: {key}")
         p = out / f"{stem}_{key.replace(':', '_')}.png"
         fig.savefig(p, dpi=100)
         written.append(p)
     if drive.loop is not None:
-        fig = Figure(figsize=(7, 4))
+        fig = Figure(figsize=(7, 4.2), layout="constrained")
         FigureCanvasAgg(fig)
         ax = fig.subplots()
         ax.semilogx(f, 20 * np.log10(np.abs(drive.loop.sensitivity(f))), label="|S|")

@@ -69,3 +69,33 @@ def test_drive_command_prints_the_loop_figures(tmp_path):
         assert re.search(pattern, out.stdout), (label, value, out.stdout)
     assert len(list(tmp_path.glob("*.png"))) >= 4
     assert (tmp_path / "drive.json").exists()
+
+
+def _strict(name):
+    raise ValueError(f"metrics.json holds {name}, which is not JSON")
+
+
+def test_a_short_run_writes_strict_json_metrics_and_its_figures(tmp_path):
+    # 1e5 samples: shorter than the built-in schedule, so W_1..W_3 are still zero (infinite
+    # controller errors) and the schedule does not finish; figures on
+    out = run("run", "--samples", "100000", "--quiet", "--save-signals", "--out", str(tmp_path))
+    assert out.returncode == 0, out.stderr
+    assert "Traceback" not in out.stderr
+    text = (tmp_path / "metrics.json").read_text()
+    m = json.loads(text, parse_constant=_strict)  # NaN, Infinity and -Infinity raise
+    assert any("did not finish" in note for note in m["notes"])
+    nulls = [r for r in m["regions"] if r["controller_gain_error_db_max"] is None]
+    assert nulls and any("W_1 is still zero" in note for note in m["notes"])
+    assert "NOT FINISHED" in out.stdout
+    schema = json.loads((tmp_path / "metrics_schema.json").read_text())
+    assert "notes" in schema
+    assert (tmp_path / "signals.npz").is_file() and "signals.npz" in out.stdout
+    for name in ("bank", "models", "controllers", "pes_spectra", "pes_trace", "coefficients"):
+        assert (tmp_path / f"{name}.png").stat().st_size > 10_000, name
+
+
+def test_config_list_and_check(tmp_path):
+    out = run("config", "--list")
+    assert out.returncode == 0 and "regions.lambda_q" in out.stdout
+    out = run("config", "--set", "seed=3")
+    assert out.returncode == 0 and "valid" in out.stdout and "seed 3" in out.stdout

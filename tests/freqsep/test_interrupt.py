@@ -26,7 +26,11 @@ PHASES = {
     # the header line comes just before the signals, graph build and compile (or cache load)
     "start": (r"(?m)^freqsep run: ", False),
     # the progress bar: "[###   ]    262,144/3,000,000 samples  1.00 M/s"
+    "signals": (r"preparing the signals", False),
+    "compile": (r"compiling the graph", False),
     "simulation": (r"/[\d,]+ samples", False),
+    # evaluation is short: the run may have written a complete metrics.json by then
+    "evaluation": (r"evaluating against the true models", True),
 }
 
 

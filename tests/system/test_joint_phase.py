@@ -31,7 +31,9 @@ def test_joint_phase_reaches_the_structure_bound():
     assert res.events[4, 1] - res.events[4, 0] == 400_000
     assert m["schedule"]["evaluated_from"] == res.events[4, 1]
     bound = m["bounds_db"]["structure"]
-    assert abs(m["attenuation_db"]["total"] - bound) < 1.0
+    # measured 2026-12-16: 5.48 dB against a 5.40 dB bound (101 %); the same short schedule
+    # without the joint phase ends at 3.56 dB (66 %)
+    assert 0.95 * bound <= m["attenuation_db"]["total"] <= bound + 0.2
     w0 = m["regions"][0]
     assert w0["controller_gain_error_db_max"] < 1.0
     assert w0["controller_phase_error_deg_max"] < 8.0

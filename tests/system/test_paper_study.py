@@ -24,13 +24,33 @@ def seed0(model_mat):
     return paper(model_mat, 0)
 
 
-def test_schedule_completes_and_reduces_pes_in_total_and_in_bands_0_and_1(seed0):
+# Measured on seeds 0-4 (README, 2026-12-16): total 4.63-4.70 dB, 85.5-85.8 % of the structure
+# bound; bands 4.51-4.61 / 5.02-5.14 / 0.03-0.30 / 1.27-1.65 dB; model error medians
+# 0.206-0.209 / 0.376-0.388 / 0.154-0.164 / 0.060-0.068. The tolerances below are the spread
+# over those seeds plus about as much again, so a seed not measured passes and a change that
+# costs a tenth of a dB anywhere fails.
+TOTAL_DB = (4.55, 4.80)
+FRACTION_OF_BOUND = (0.83, 0.89)
+BAND_DB = [(4.40, 4.75), (4.90, 5.25), (-0.15, 0.45), (1.10, 1.80)]
+MODEL_ERROR = [(0.19, 0.23), (0.35, 0.41), (0.14, 0.18), (0.05, 0.08)]
+
+
+def check_paper_figures(m):
+    lo, hi = TOTAL_DB
+    assert lo <= m["attenuation_db"]["total"] <= hi
+    lo, hi = FRACTION_OF_BOUND
+    assert lo <= m["fraction_of_structure_bound"] <= hi
+    for band, (lo, hi) in zip(m["attenuation_db"]["per_band"], BAND_DB, strict=True):
+        assert lo <= band <= hi, m["attenuation_db"]["per_band"]
+    for r, (lo, hi) in zip(m["regions"], MODEL_ERROR, strict=True):
+        assert lo <= r["model_error_median"] <= hi, [x["model_error_median"] for x in m["regions"]]
+
+
+def test_schedule_completes_and_reaches_the_measured_figures(seed0):
     m = seed0.metrics
     assert m["schedule"]["done_at"] > 0
     assert m["samples"] - m["schedule"]["done_at"] >= 300_000, "too short an evaluation window"
-    assert m["attenuation_db"]["total"] >= 3.0
-    assert m["attenuation_db"]["per_band"][0] >= 3.0
-    assert m["attenuation_db"]["per_band"][1] >= 3.0
+    check_paper_figures(m)
 
 
 def test_structure_bound_matches_the_notes(seed0):
@@ -62,7 +82,7 @@ def test_no_divergence_over_more_than_two_million_samples(model_mat, seed):
     assert res.metrics["schedule"]["evaluated_from"] == done
     peak = res.metrics["pes_peak"]
     assert np.isfinite(peak["with"]) and peak["with"] < 1.5 * peak["without"]
-    assert res.metrics["attenuation_db"]["total"] >= 3.0
+    check_paper_figures(res.metrics)
 
 
 def test_joint_phase_reaches_the_structure_optimum(model_mat):
@@ -74,7 +94,8 @@ def test_joint_phase_reaches_the_structure_optimum(model_mat):
     cfg = load_config(ROOT / "examples" / "paper_joint.toml", {"models.path": str(model_mat)})
     m = run_experiment(cfg).metrics
     bound = m["bounds_db"]["structure"]
-    assert m["attenuation_db"]["total"] >= 0.9 * bound
+    # without the joint phase the same run is 0.78 dB short (85 %): 97 % tells them apart
+    assert m["attenuation_db"]["total"] >= 0.97 * bound
     w0, w1 = m["regions"][0], m["regions"][1]
     assert w0["controller_gain_error_db_max"] <= 3.0
     assert w0["controller_phase_error_deg_max"] <= 30.0
