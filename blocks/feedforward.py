@@ -57,21 +57,33 @@ def schur_stable(th, n_a, radius, work):
 
 
 @kernel
+def _verdict(p, s, theta):
+    """0: ``theta`` is the model accepted last (a region that does not identify keeps its
+    theta); 1: a new model that passes the test; 2: a model to reject."""
+    for j in range(s.model.shape[0]):
+        if theta[j] != s.model[j]:
+            return 1 if schur_stable(theta, s.n_a[0], p.radius[0], s.work) else 2
+    return 0
+
+
+@kernel
 def _xref_output(k, p, s, theta):
     # the identifier's model if its poles lie inside radius p.radius, else the last one that did
     # (no helper returning theta or s.model: compiled on its own, as debug mode calls it, Numba
     # cannot return an array that came inside the record s)
-    if schur_stable(theta, s.n_a[0], p.radius[0], s.work):
+    if _verdict(p, s, theta) < 2:
         return (_xref_value(s, theta),)
     return (_xref_value(s, s.model),)
 
 
 @kernel
 def _xref_update(k, p, s, a, theta):
-    if schur_stable(theta, s.n_a[0], p.radius[0], s.work):
+    verdict = _verdict(p, s, theta)
+    if verdict < 2:
         x = _xref_value(s, theta)
-        for j in range(s.model.shape[0]):
-            s.model[j] = theta[j]
+        if verdict == 1:
+            for j in range(s.model.shape[0]):
+                s.model[j] = theta[j]
     else:
         x = _xref_value(s, s.model)
         s.rejected[0] += 1

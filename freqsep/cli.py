@@ -287,7 +287,7 @@ def cmd_config(args: argparse.Namespace) -> int:
 
 def cmd_drive(args: argparse.Namespace) -> int:
     from .library import drives
-    from .library.drives.report import loop_report, plot_drive
+    from .library.drives.report import benchmark_case_table, loop_report, plot_drive
 
     name = args.name or "benchmark"
     if name == "benchmark" or name.startswith("benchmark:"):
@@ -316,6 +316,9 @@ def cmd_drive(args: argparse.Namespace) -> int:
     _check_writable(out)
     paths = plot_drive(drive, out)
     report = loop_report(drive)
+    benchmark = name == "benchmark" or name.startswith("benchmark:")
+    if benchmark:  # what the benchmark's users compare: 3-sigma and margins of all nine cases
+        report["cases"] = benchmark_case_table(three_sigma=True)
     _write_atomic(out / "drive.json", json.dumps(report, indent=2, default=float) + "\n")
     rows = [
         ("drive", f"{report['name']} at {report['fs_Hz']:g} Hz"),
@@ -337,6 +340,18 @@ def cmd_drive(args: argparse.Namespace) -> int:
             ),
         ]
     print(_table(rows))
+    if benchmark:
+        print(
+            "\n  case  temp  PZT gain  3-sigma [% Tp]  crossover [Hz]  PM [deg]  GM [dB]  "
+            "peak |S| [dB]"
+        )
+        for c in report["cases"]:
+            gm = "n/a" if c["min_gain_margin_dB"] is None else f"{c['min_gain_margin_dB']:7.2f}"
+            print(
+                f"  {c['case']:>4}  {c['temperature']!s:>4}  {c['pzt_gain']!s:>8}  "
+                f"{c['three_sigma_percent']:14.3f}  {c['first_gain_crossover_Hz']:14.1f}  "
+                f"{c['phase_margin_deg']:8.2f}  {gm:>7}  {c['peak_S_dB']:13.2f}"
+            )
     print(f"  wrote {len(paths)} figures and drive.json to {out}")
     return 0
 

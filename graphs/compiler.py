@@ -43,12 +43,14 @@ def _kernel_ref(fn) -> tuple[str, str]:
     return py.__module__, py.__qualname__
 
 
-CALL_ABOVE = 280
+CALL_ABOVE = 500
 """Update kernels with at least this many bytes of Python bytecode are called as separately
-compiled functions (``kernel.called``) instead of being inlined into the graph loop: each is
-compiled once per signature and cached on disk across graphs, which cuts a large graph's first
-compile (the paper graph: 36 s to 2x s) for a small cost per call; smaller kernels, whose
-values should stay in registers, are inlined."""
+compiled functions (``kernel.called``), compiled once per signature and cached on disk across
+graphs, instead of being inlined into the graph loop. Calling costs time per sample: with the
+identifier and controller updates (about 450 bytes) called, the paper graph's first compile
+fell from 36 s to 22 s but its loop slowed from 1.09 to 1.28 us/sample, so the threshold keeps
+every current kernel inlined (their heavy parts, ``rls_step`` and the scheduler's update, are
+``@kernel(inline=False)`` already) and applies to larger user kernels."""
 
 
 def packed_layout(plan: Plan) -> tuple[dict[str, int], np.ndarray]:

@@ -68,7 +68,16 @@ def test_drive_command_prints_the_loop_figures(tmp_path):
         pattern = re.escape(label) + r"\s+" + re.escape(value)
         assert re.search(pattern, out.stdout), (label, value, out.stdout)
     assert len(list(tmp_path.glob("*.png"))) >= 4
-    assert (tmp_path / "drive.json").exists()
+    # drive.json and the table: the 3-sigma of all nine cases, against the benchmark manual's
+    # Figure 8 as the benchmark JSON transcribes it (to about +-0.002 % of the track pitch)
+    report = json.loads((tmp_path / "drive.json").read_text())
+    perf = json.loads(BENCHMARK_JSON.read_text())["reported_performance"]
+    manual = perf["three_sigma_yc_percent_track_pitch"]["values_case1_to_9"]
+    assert [c["case"] for c in report["cases"]] == list(range(1, 10))
+    for c, ref3 in zip(report["cases"], manual, strict=True):
+        assert abs(c["three_sigma_percent"] - ref3) <= 0.01, (c["case"], c["three_sigma_percent"])
+        assert f"{c['three_sigma_percent']:14.3f}" in out.stdout
+        assert c["phase_margin_deg"] > 40 and c["stable"]
 
 
 def _strict(name):
