@@ -25,6 +25,14 @@ def run_all(quick: bool = False, peers: bool = True) -> list[dict]:
         f"hand-fused {paper['fused_samples_per_s'] / 1e6:.2f} M samples/s",
         flush=True,
     )
+    if not quick:
+        rb = paper_loop.bench_robust_loop(n=400_000)
+        rows.append(rb)
+        print(
+            f"robust   default / Algorithm 1 graph: {rb['robust_us']:.3f} / "
+            f"{rb['algorithm1_us']:.3f} us/sample = {rb['ratio']:.2f}",
+            flush=True,
+        )
     ct = compile_time.bench_compile_20_blocks()
     rows.append(ct)
     print(

@@ -76,6 +76,8 @@ def paper_spec(cfg: hp.PaperLoopConfig, actuators, P, S_D) -> application.FreqSe
         min_dwell=cfg.min_dwell,
         max_dwell=cfg.max_dwell,
         check_every=cfg.check_every,
+        listen=0,  # the hand-fused kernel is Algorithm 1 verbatim: no listening phase,
+        supervisor_window=0,  # no supervisors
     )
     return application.FreqSepSpec(
         fs=FS, actuators=actuators, P=P, S_D=S_D, regions=regions, schedule=sched
@@ -126,5 +128,49 @@ def bench_paper_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
         "graph_samples_per_s": n / g,
         "fused_samples_per_s": n / f,
         "compile_s": compile_s,
+        "models": source,
+    }
+
+
+def bench_robust_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
+    """The robust default (tracking schedule, automatic excitation, the regions' supervisors,
+    a listening phase) against today's Algorithm 1 graph (:func:`paper_spec`, no supervisors),
+    both as graphs on the same signals, timed interleaved in this process (medians)."""
+    import dataclasses
+
+    acts, P, S, source = models or find_models()
+    a, d, w = paper_signals(P, S, n)
+    cfg = hp.PaperLoopConfig(warmup=20_000, min_dwell=20_000, max_dwell=60_000, check_every=5_000)
+    base = paper_spec(cfg, acts, P, S)
+    robust = dataclasses.replace(
+        base,
+        regions=[dataclasses.replace(r, excitation="auto") for r in base.regions],
+        schedule=dataclasses.replace(
+            base.schedule,
+            mode="tracking",
+            listen=application.ScheduleSpec().listen,
+            supervisor_window=application.ScheduleSpec().supervisor_window,
+        ),
+    )
+    sims = []
+    for spec in (base, robust):
+        fg = application.frequency_separation(spec, a, d, excitation=w)
+        sim = fg.graph.compile()
+        sim.run(0)
+        sims.append(sim)
+    times: list[list[float]] = [[], []]
+    for _ in range(repeats + 1):
+        for j, sim in enumerate(sims):
+            sim.reset()
+            t = time.perf_counter()
+            sim.run(n)
+            times[j].append(time.perf_counter() - t)
+    tb, tr = (statistics.median(x[1:]) for x in times)  # the first run warms the caches
+    return {
+        "case": "robust",
+        "n": n,
+        "algorithm1_us": tb / n * 1e6,
+        "robust_us": tr / n * 1e6,
+        "ratio": tr / tb,
         "models": source,
     }

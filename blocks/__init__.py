@@ -1,6 +1,7 @@
 """freqsep blocks: the block contract (:mod:`.base`) and the block families."""
 
 from .arithmetic import Gain, Sum
+from .autolevel import AutoExcitation
 from .base import Block, BlockError, Port, kernel
 from .excitation import Excitation
 from .feedforward import FilteredReference, FxRLSController
@@ -24,6 +25,7 @@ from .split_identifier import SplitRLSIdentifier
 from .statespace import StateSpace
 
 __all__ = [
+    "AutoExcitation",
     "Block",
     "BlockError",
     "Port",

@@ -8,6 +8,16 @@ import numpy as np
 from .base import Block, Port, fail, kernel, positive_float, whole
 from .lines import line_push, line_state
 from .rls import rls_step
+from .supervision import (
+    DEFAULT_MARGIN_DB,
+    DEFAULT_MAX_STRIKES,
+    DEFAULT_REOPEN,
+    DEFAULT_WINDOW,
+    adapting,
+    contribution,
+    supervise,
+    supervisor_parts,
+)
 
 MAX_POLE_RADIUS = 0.9995
 """Default bound on the pole radius of a model the filtered reference filters through (a pole
@@ -171,15 +181,17 @@ def _ctrl_output_scalar(k, p, s, a):
 
 
 @kernel
-def _ctrl_update(k, p, s, a, x, e, enable):
+def _ctrl_update(k, p, s, a, x, e, enable, excited):
     theta, P, al, ah, xl, xh = s.theta, s.P, s.a_line, s.a_head, s.x_line, s.x_head
     phi, Pphi = s.phi, s.Pphi
     D = s.delay[0]
-    if enable > 0.5:
+    y_hat = contribution(theta, x, xl, xh, D)
+    if adapting(s, enable):
         for j in range(theta.shape[0]):
             lag = D + j
             phi[j] = x if lag == 0 else xl[xh[0] + lag - 1]
         rls_step(theta, P, phi, -e, p.lam[0], p.trace_max[0], Pphi)
+    supervise(k, p, s, e, y_hat, excited)
     line_push(al, ah, a)
     line_push(xl, xh, x)
 
@@ -202,8 +214,18 @@ class FxRLSController(Block):
     subband: the fit is weighted by ``|H_i|`` (each region fits its own band and leaves the
     transition band to its neighbour), which measured 0.2-0.4 dB better on the paper's models.
 
+    Supervised (:mod:`freqsep.blocks.supervision`): over windows of ``supervisor_window``
+    samples it compares the power of ``e`` with its estimate without its own control,
+    ``e - theta_Q^T phi_Q``, and with its PES measured while its taps were zero; a window more
+    than ``supervisor_margin_db`` worse reverts ``theta_Q`` (last good taps, then zero) and
+    re-adapts for ``supervisor_reopen`` samples (``F`` as it is: a fresh large covariance
+    through a wrong model re-diverges at once); ``supervisor_window = 0`` turns it off (the paper's
+    algorithm verbatim). State ``sup_events`` counts the reverts, ``sup_log`` their samples.
+
     Ports: inputs ``a`` (a_i, feedthrough), ``x`` (x_i, no feedthrough), ``e`` (error, no
-    feedthrough), ``enable`` (no feedthrough); outputs ``u`` (u_Qi) and ``theta`` (theta_Q(k-1)).
+    feedthrough), ``enable`` (no feedthrough), ``excited`` (1.0 while an excitation is on: the
+    supervisor does not judge such windows; no feedthrough); outputs ``u`` (u_Qi) and ``theta``
+    (theta_Q(k-1)).
     """
 
     output_kernel = _ctrl_output
@@ -217,10 +239,22 @@ class FxRLSController(Block):
         p0: float = 1e2,
         trace_max: float | None = 1e6,
         delay: int = 0,
+        supervisor_window: int = DEFAULT_WINDOW,
+        supervisor_margin_db: float = DEFAULT_MARGIN_DB,
+        supervisor_reopen: int = DEFAULT_REOPEN,
+        supervisor_max_strikes: int = DEFAULT_MAX_STRIKES,
         fs=None,
     ) -> None:
         self.n_q = whole(self, "n_q", n_q, 1)
         self.delay = whole(self, "delay", delay, 0)
+        sup_params, sup_state = supervisor_parts(
+            self,
+            self.n_q,
+            window=supervisor_window,
+            margin_db=supervisor_margin_db,
+            reopen=supervisor_reopen,
+            max_strikes=supervisor_max_strikes,
+        )
         lam = positive_float(self, "lam", lam)
         if lam > 1.0:
             raise fail(self, "lam", "in (0, 1]", lam)
@@ -236,10 +270,16 @@ class FxRLSController(Block):
                 Port("x", 1, feedthrough=False),
                 Port("e", 1, feedthrough=False),
                 Port("enable", 1, feedthrough=False),
+                Port("excited", 1, feedthrough=False),
             ],
             outputs=[Port("u", 1), Port("theta", self.n_q)],
-            params={"lam": np.array([lam]), "trace_max": np.array([tmax])},
+            params={
+                "lam": np.array([lam]),
+                "trace_max": np.array([tmax]),
+                **sup_params,
+            },
             state={
+                **sup_state,
                 "theta": np.zeros(self.n_q),
                 "P": np.eye(self.n_q) * p0,
                 "a_line": al,

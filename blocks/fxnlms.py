@@ -7,6 +7,16 @@ import numpy as np
 
 from .base import Block, Port, fail, float_array, kernel, positive_float, whole
 from .lines import line_push, line_state
+from .supervision import (
+    DEFAULT_MARGIN_DB,
+    DEFAULT_MAX_STRIKES,
+    DEFAULT_REOPEN,
+    DEFAULT_WINDOW,
+    adapting,
+    contribution,
+    supervise,
+    supervisor_parts,
+)
 
 
 @kernel
@@ -21,10 +31,11 @@ def _nlms_ctrl_output(k, p, s, a):
 
 
 @kernel
-def _nlms_ctrl_update(k, p, s, a, x, e, enable):
+def _nlms_ctrl_update(k, p, s, a, x, e, enable, excited):
     theta, al, ah, xl, xh, phi = s.theta, s.a_line, s.a_head, s.x_line, s.x_head, s.phi
     D = s.delay[0]
-    if enable > 0.5:
+    y_hat = contribution(theta, x, xl, xh, D)
+    if adapting(s, enable):
         nrm = p.delta[0]
         for j in range(theta.shape[0]):
             lag = D + j
@@ -37,6 +48,7 @@ def _nlms_ctrl_update(k, p, s, a, x, e, enable):
         if s.count[0] >= p.decay_every[0]:
             s.count[0] = 0
             s.mu[0] *= p.decay[0]
+    supervise(k, p, s, e, y_hat, excited)
     line_push(al, ah, a)
     line_push(xl, xh, x)
 
@@ -57,8 +69,12 @@ class FxNLMSController(Block):
     rate by 0.98 every 500 samples on the VCM). ``theta0``: the initial taps (default zeros).
     O(nQ) per sample instead of the FxRLS's O(nQ^2), and slower on coloured references.
 
+    Supervised as the FxRLS block (:mod:`freqsep.blocks.supervision`, the same
+    ``supervisor_*`` parameters): a harmful window reverts the taps and re-opens adaptation.
+
     Ports: inputs ``a`` (a_i, feedthrough), ``x`` (x_i, no feedthrough), ``e`` (error, no
-    feedthrough), ``enable`` (no feedthrough); outputs ``u`` (u_Qi) and ``theta``
+    feedthrough), ``enable`` (no feedthrough), ``excited`` (1.0 while an excitation is on: the
+    supervisor does not judge such windows; no feedthrough); outputs ``u`` (u_Qi) and ``theta``
     (theta_Q(k-1)). State ``mu`` holds the current step size.
     """
 
@@ -75,10 +91,22 @@ class FxNLMSController(Block):
         decay_every: int = 1,
         delay: int = 0,
         theta0=None,
+        supervisor_window: int = DEFAULT_WINDOW,
+        supervisor_margin_db: float = DEFAULT_MARGIN_DB,
+        supervisor_reopen: int = DEFAULT_REOPEN,
+        supervisor_max_strikes: int = DEFAULT_MAX_STRIKES,
         fs=None,
     ) -> None:
         self.n_q = whole(self, "n_q", n_q, 1)
         self.delay = whole(self, "delay", delay, 0)
+        sup_params, sup_state = supervisor_parts(
+            self,
+            self.n_q,
+            window=supervisor_window,
+            margin_db=supervisor_margin_db,
+            reopen=supervisor_reopen,
+            max_strikes=supervisor_max_strikes,
+        )
         mu = positive_float(self, "mu", mu)
         if mu >= 2.0:
             raise fail(self, "mu", "in (0, 2) (NLMS is unstable from 2 on)", mu)
@@ -98,14 +126,17 @@ class FxNLMSController(Block):
                 Port("x", 1, feedthrough=False),
                 Port("e", 1, feedthrough=False),
                 Port("enable", 1, feedthrough=False),
+                Port("excited", 1, feedthrough=False),
             ],
             outputs=[Port("u", 1), Port("theta", self.n_q)],
             params={
                 "delta": np.array([delta]),
                 "decay": np.array([decay]),
                 "decay_every": np.array([every], dtype=np.int64),
+                **sup_params,
             },
             state={
+                **sup_state,
                 "theta": th.copy(),
                 "mu": np.array([mu]),
                 "count": np.zeros(1, dtype=np.int64),

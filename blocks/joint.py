@@ -301,13 +301,13 @@ class JointFxRLSController(Block):
 
 
 @kernel
-def _follow_update(k, p, s, a, x, e, enable, theta_joint):
+def _follow_update(k, p, s, a, x, e, enable, excited, theta_joint):
     if not enable > 0.5:
         theta = s.theta
         tj = as_array(theta_joint, s.tmp)
         for j in range(theta.shape[0]):
             theta[j] = tj[j]
-    _ctrl_update(k, p, s, a, x, e, enable)
+    _ctrl_update(k, p, s, a, x, e, enable, excited)
 
 
 class FxRLSFollower(FxRLSController):

@@ -7,21 +7,24 @@ import numpy as np
 from .base import Block, Port, fail, finite_float, kernel, whole
 from .values import as_array
 
-SEQUENTIAL, SIMULTANEOUS = 0, 1
+SEQUENTIAL, SIMULTANEOUS, TRACKING = 0, 1, 2
+MODES = {"sequential": SEQUENTIAL, "simultaneous": SIMULTANEOUS, "tracking": TRACKING}
 
 
 @kernel
 def _sched_output(k, p, s):
-    # packed: identify_0..N-1, adapt_0..N-1, level_0..A-1, region, joint
+    # packed: identify_0..N-1, adapt_0..N-1, level_0..A-1, region, joint, excited
     act, gain = p.actuator, p.excitation
     out = s.out
     n = act.shape[0]
-    n_act = out.shape[0] - 2 * n - 2
+    n_act = out.shape[0] - 2 * n - 3
     r, phase = s.region[0], s.phase[0]
     idc, edc = p.identify_during_control[0], p.excite_during_control[0]
     mode = p.mode[0]
     for i in range(out.shape[0]):
         out[i] = 0.0
+    if k < p.listen[0]:
+        return (out,)
     if r < n:
         ident = phase == 0 or idc == 1
         excite = phase == 0 or edc == 1
@@ -35,9 +38,17 @@ def _sched_output(k, p, s):
                     c = act[i]
                     if gain[i] > out[2 * n + c]:
                         out[2 * n + c] = gain[i]
+            elif mode == TRACKING and i < r:
+                out[n + i] = 1.0
+    elif mode == TRACKING:
+        for i in range(n):
+            out[n + i] = 1.0
     out[2 * n + n_act] = r
     if r >= n and s.joint_phase[0] == 1:
         out[2 * n + n_act + 1] = 1.0
+    for c in range(n_act):
+        if out[2 * n + c] > 0.0:
+            out[2 * n + n_act + 2] = 1.0
     return (out,)
 
 
@@ -68,6 +79,8 @@ def _sched_update(k, p, s, thetas):
     joint_phase, joint_elapsed = s.joint_phase, s.joint_elapsed
     n = act.shape[0]
     r = region[0]
+    if k < p.listen[0]:
+        return
     if r >= n:
         if joint_phase[0] == 1:
             joint_elapsed[0] += 1
@@ -115,30 +128,35 @@ def _sched_update(k, p, s, thetas):
 class RegionScheduler(Block):
     """Region-by-region schedule of FREQ_SEPA (the paper's Algorithm 1).
 
-    Region r starts in phase 0, *identify*: its identifier adapts and the excitation of its
-    actuator is on (level ``excitation[r]``), its controller holds. After ``warmup`` samples it
-    enters phase 1, *control*: its FxRLS controller adapts (the identifier keeps adapting only
-    with ``identify_during_control``, the excitation stays on only with
+    With ``listen > 0`` the schedule starts after ``listen`` samples in which nothing adapts and
+    nothing is excited (the supervisors and :class:`~freqsep.blocks.AutoExcitation` measure the PES
+    without control then). Region r starts in phase 0, *identify*: its identifier adapts and the
+    excitation of its actuator is on (level ``excitation[r]``), its controller holds. After
+    ``warmup`` samples it enters phase 1, *control*: its FxRLS controller adapts (the identifier
+    keeps adapting only with ``identify_during_control``, the excitation stays on only with
     ``excite_during_control``). Every ``check_every`` samples of phase 1 the relative change
-    ``||theta_Q(k) - theta_Q(k - check_every)|| / ||theta_Q(k)||`` of the controller (as seen on
-    its ``theta`` output) is compared with ``tol``; the region has converged when it is at most
-    ``tol`` (and theta is not zero) and at least ``min_dwell`` samples of phase 1 have passed
-    (the first check at or after ``min_dwell``: ``min_dwell`` need not be a multiple of
-    ``check_every``), and is stopped anyway after ``max_dwell``. Then R_hat_r and W_r freeze
-    (the controller keeps running) and region r + 1 begins; after the last region nothing
-    adapts and the excitation is off. Decisions at sample k take effect at k + 1. With
-    ``joint_dwell > 0`` a *joint* phase follows the last freeze: ``region`` stays N and the
-    ``joint`` output is 1.0 for ``joint_dwell`` samples (a
-    :class:`~freqsep.blocks.JointFxRLSController` adapts every W_i at once), then 0.0.
+    ``||theta_Q(k) - theta_Q(k - check_every)|| / ||theta_Q(k)||`` of the controller (as seen on its
+    ``theta`` output) is compared with ``tol``; the region has converged when it is at most ``tol``
+    (and theta is not zero) and at least ``min_dwell`` samples of phase 1 have passed (the first
+    check at or after ``min_dwell``: ``min_dwell`` need not be a multiple of ``check_every``), and
+    is stopped anyway after ``max_dwell``. Then R_hat_r and W_r freeze (the controller keeps
+    running) and region r + 1 begins; after the last region nothing adapts and the excitation is
+    off. Decisions at sample k take effect at k + 1. With ``joint_dwell > 0`` a *joint* phase
+    follows the last freeze: ``region`` stays N and the ``joint`` output is 1.0 for ``joint_dwell``
+    samples (a :class:`~freqsep.blocks.JointFxRLSController` adapts every W_i at once), then 0.0.
     ``mode="simultaneous"`` runs every region's phases at once (each actuator excited at the
-    largest level of its regions) and stops when all converged.
+    largest level of its regions) and stops when all converged. ``mode="tracking"`` is the
+    sequential schedule in which a region, once converged, keeps its controller adapting (its
+    model stays frozen, its excitation off), so that W_i follows a vibration that drifts: the
+    ``adapt`` output of every region before the active one is 1.0, and after the last region
+    all are.
 
-    Ports: inputs ``theta0`` .. ``theta{N-1}`` (the controllers' theta, no feedthrough);
-    outputs ``identify0..N-1``, ``adapt0..N-1`` (1.0 / 0.0), ``level0..A-1`` (excitation level
-    per actuator), ``region`` (the active region, N when done) and ``joint`` (1.0 during the
-    joint phase). The state ``events`` (N x 2) holds, per region, the sample where phase 1
-    began and where it froze (-1: never); with ``joint_dwell > 0`` it has one more row, the
-    joint phase's [first sample, first sample after it].
+    Ports: inputs ``theta0`` .. ``theta{N-1}`` (the controllers' theta, no feedthrough); outputs
+    ``identify0..N-1``, ``adapt0..N-1`` (1.0 / 0.0), ``level0..A-1`` (excitation level per
+    actuator), ``region`` (the active region, N when done), ``joint`` (1.0 during the joint phase)
+    and ``excited`` (1.0 while any excitation level is above 0). The state ``events`` (N x 2) holds,
+    per region, the sample where phase 1 began and where it froze (-1: never); with ``joint_dwell >
+    0`` it has one more row, the joint phase's [first sample, first sample after it].
     """
 
     output_kernel = _sched_output
@@ -162,6 +180,7 @@ class RegionScheduler(Block):
         excite_during_control: bool = False,
         mode: str = "sequential",
         joint_dwell: int = 0,
+        listen: int = 0,
         fs=None,
     ) -> None:
         act = np.asarray(region_actuator)
@@ -184,20 +203,21 @@ class RegionScheduler(Block):
             "max_dwell": whole(self, "max_dwell", max_dwell, 1),
             "check_every": whole(self, "check_every", check_every, 1),
             "joint_dwell": whole(self, "joint_dwell", joint_dwell, 0),
+            "listen": whole(self, "listen", listen, 0),
         }
         self.joint_dwell = times["joint_dwell"]
         tol = finite_float(self, "tol", tol)
         if tol <= 0:
             raise fail(self, "tol", "a number > 0", tol)
-        if mode not in ("sequential", "simultaneous"):
-            raise fail(self, "mode", "'sequential' or 'simultaneous'", mode)
+        if mode not in MODES:
+            raise fail(self, "mode", "'sequential', 'simultaneous' or 'tracking'", mode)
         self.n_q = whole(self, "n_q", n_q, 1)
         self.region_actuator = act.astype(np.int64)
         self.mode = mode
         flags = {
             "identify_during_control": int(bool(identify_during_control)),
             "excite_during_control": int(bool(excite_during_control)),
-            "mode": SIMULTANEOUS if mode == "simultaneous" else SEQUENTIAL,
+            "mode": MODES[mode],
         }
         counter = np.zeros(1, dtype=np.int64)
         super().__init__(
@@ -205,7 +225,7 @@ class RegionScheduler(Block):
             outputs=[Port(f"identify{i}", 1) for i in range(n)]
             + [Port(f"adapt{i}", 1) for i in range(n)]
             + [Port(f"level{c}", 1) for c in range(n_act)]
-            + [Port("region", 1), Port("joint", 1)],
+            + [Port("region", 1), Port("joint", 1), Port("excited", 1)],
             params={
                 "actuator": self.region_actuator,
                 "excitation": gain,
@@ -221,7 +241,7 @@ class RegionScheduler(Block):
                 "elapsed": counter.copy(),
                 "snapshot": np.zeros((n, self.n_q)),
                 "events": np.full((n + (self.joint_dwell > 0), 2), -1, dtype=np.int64),
-                "out": np.zeros(2 * n + n_act + 2),
+                "out": np.zeros(2 * n + n_act + 3),
                 "tmp": np.zeros(1),
                 # joint phase: 0 not begun, 1 running, 2 over; and the samples spent in it
                 "joint_phase": counter.copy(),

@@ -241,7 +241,7 @@ def check_block(
     *,
     n: int = 400,
     n_debug: int = 120,
-    later_effect: int | None = 1,
+    later_effect: int | None | Mapping[str, int | None] = 1,
     perturb: Mapping[str, np.ndarray] | None = None,
     seed: int = 0,
     fs: float = FS,
@@ -261,7 +261,8 @@ def check_block(
     5. debug mode (plain Python kernels) equals the JIT loop to 1e-12 over ``n_debug`` samples;
     6. feedthrough declarations: for every input, a different value at sample ``m`` leaves the
        outputs before ``m`` unchanged; a non-feedthrough input leaves sample ``m`` unchanged
-       too (and, when ``later_effect`` is a lag, changes some output that many samples later);
+       too (and, when ``later_effect`` is a lag, changes some output that many samples later;
+       a mapping gives the lag per port, ``None`` for a port whose effect is conditional);
        a feedthrough input changes some output at ``m``. ``perturb`` gives the perturbed signal
        per port where a random change would not do.
 
@@ -352,7 +353,8 @@ def check_block(
                 f"input '{port}' is declared non-feedthrough but an output changed at the same "
                 "sample",
             )
-        if not declared_ft and later_effect is not None:
-            j = m + later_effect
+        lag = later_effect.get(port, 1) if isinstance(later_effect, Mapping) else later_effect
+        if not declared_ft and lag is not None:
+            j = m + lag
             if not any(not np.array_equal(alt[o][j], whole[o][j]) for o in outs):
                 raise _fail(r.block, f"input '{port}' changed at {m} has no effect at {j}")

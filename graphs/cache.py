@@ -76,9 +76,30 @@ def cache_dir() -> Path | None:
 
 
 def numba_cache_dir() -> Path | None:
-    """Folder for Numba's cache (``NUMBA_CACHE_DIR``), or ``None``: leave Numba its default."""
+    """Folder for Numba's cache (``NUMBA_CACHE_DIR``), or ``None``: leave Numba its default.
+
+    One folder per version of the kernel sources (:func:`kernel_sources_digest`): Numba checks
+    a cached function against its own file only, so a kernel that calls a helper from another
+    module would otherwise keep machine code compiled from the helper's old source.
+    """
     root = usable_root()
-    return None if root is None else root / "numba"
+    return None if root is None else root / "numba" / kernel_sources_digest()[:16]
+
+
+def kernel_sources_digest() -> str:
+    """SHA-256 of every module of the packages kernels come from (blocks, graphs, library)."""
+    h = hashlib.sha256()
+    package = __name__.rsplit(".", 2)[0]
+    for sub in ("blocks", "graphs", "library"):
+        try:
+            spec = importlib.util.find_spec(f"{package}.{sub}")
+        except (ImportError, ValueError):
+            spec = None
+        for folder in getattr(spec, "submodule_search_locations", None) or ():
+            for f in sorted(Path(folder).rglob("*.py")):
+                h.update(f.relative_to(folder).as_posix().encode())
+                h.update(f.read_bytes())
+    return h.hexdigest()
 
 
 def load_graph_module(text: Callable[[bool], str]) -> tuple[ModuleType, Path | None]:

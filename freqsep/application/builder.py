@@ -11,10 +11,13 @@ Blocks (names in the graph)::
     e                 Sum  e = d + sum_act R_act u_act                 (the PES)
     bank_e            FIRBank on e                                     -> e_i
     bank_u:{act}      FIRBank on u_act (rows of the actuator's regions) -> u_i
-                      (sequential schedule: both filter only the active region's band)
+                      (sequential schedule without supervisors: both filter only the
+                      active region's band; tracking, or supervised: bank_u only)
     ident{i}          SubbandIdentifier (R_hat_i, M_i)
     xref{i}           FilteredReference x_i = R_hat_i a_i
-    scheduler         RegionScheduler (Algorithm 1)
+    scheduler         RegionScheduler (Algorithm 1; or the tracking schedule)
+    level:{act}       AutoExcitation: the actuator's level from the measured PES (regions with
+                      excitation = "auto"), fed by e_bands (Mux of every e_i)
     probes            pes, u:{act}, region, theta_q{i}, theta_s{i}
 
 With ``spec.schedule.joint_dwell > 0`` (the optional joint phase) also::
@@ -44,7 +47,12 @@ from .. import blocks
 from ..graphs import Graph
 from ..library import lti
 from ..library.filterbank import cosine_modulated_bank
-from .spec import FreqSepSpec, SpecError, region_bands
+from .spec import AUTO, FreqSepSpec, SpecError, region_bands
+
+AUTO_START = 1e-6
+"""An automatic excitation level starts at this share of its actuator's ``max_command`` (1.0
+actuator unit with the generic limit) and grows by up to 4x per adjustment until its response
+shows in the PES."""
 
 MAX_TRACE_POINTS = 20_000
 """The decimated probes (coefficients, region) keep at most this many points: a run longer
@@ -159,8 +167,15 @@ def frequency_separation(
     g.connect("a", "bank_a")
     # sequential: only the active region's subband e_i, u_i are used, so the banks on e and u
     # filter that band alone (the scheduler's `region` output selects it)
-    one_at_a_time = sched.mode == "sequential"
-    g.add("bank_e", blocks.FIRBank(H, select=range(n_reg) if one_at_a_time else None))
+    # ... and the supervisors read every region's e_i; in tracking mode only the identified
+    # region's u_i is used
+    one_at_a_time = sched.mode in ("sequential", "tracking")
+    e_one = sched.mode == "sequential" and not sched.supervised and not spec.auto_excitation
+    g.add("bank_e", blocks.FIRBank(H, select=range(n_reg) if e_one else None))
+    if spec.auto_excitation and n_reg > 1:
+        g.add("e_bands", blocks.Mux([1] * n_reg))
+        for i in range(n_reg):
+            g.connect(f"bank_e.out{i}", f"e_bands.in{i}")
 
     n_q = spec.regions[0].n_q
     if "scheduler" in factories:
@@ -168,7 +183,7 @@ def frequency_separation(
     else:
         scheduler = blocks.RegionScheduler(
             ract,
-            [r.excitation for r in spec.regions],
+            [1.0 if r.excitation == AUTO else r.excitation for r in spec.regions],
             n_q=n_q,
             n_actuators=len(acts),
             warmup=sched.warmup,
@@ -180,6 +195,7 @@ def frequency_separation(
             excite_during_control=sched.excite_during_control,
             mode=sched.mode,
             joint_dwell=sched.joint_dwell,
+            listen=sched.listen,
         )
     g.add("scheduler", scheduler)
     joint = sched.joint_dwell > 0
@@ -209,7 +225,14 @@ def frequency_separation(
             taps = H if sched.band_limited_excitation else None
             exc = blocks.Excitation(seed=spec.seed + 7919, sequence=w, taps=taps, unit_output=joint)
         g.add(f"exc:{act}", exc)
-        g.connect(f"scheduler.level{c}", f"exc:{act}.level")
+        if spec.auto_excitation:
+            g.add(f"level:{act}", _auto_level(spec, act, c))
+            g.connect(f"scheduler.level{c}", f"level:{act}.gate")
+            g.connect("scheduler.region", f"level:{act}.region")
+            g.connect("e_bands" if n_reg > 1 else "bank_e.out0", f"level:{act}.e")
+            g.connect(f"level:{act}", f"exc:{act}.level")
+        else:
+            g.connect(f"scheduler.level{c}", f"exc:{act}.level")
         g.connect("scheduler.region", f"exc:{act}.band")
         g.add(f"u:{act}", blocks.Sum("+" * (1 + len(mine))))
         g.connect(f"exc:{act}.out", f"u:{act}.in0")
@@ -228,8 +251,9 @@ def frequency_separation(
     for j, src in enumerate(e_inputs):
         g.connect(src, f"e.in{j}")
     g.connect("e", "bank_e.in")
-    if one_at_a_time:
+    if e_one:
         g.connect("scheduler.region", "bank_e.select")
+
     if joint:
         _wire_joint(g, spec, n_q)
 
@@ -268,8 +292,7 @@ def _add_region(g: Graph, spec: FreqSepSpec, i: int, act: str, j: int, delay: in
     if "controller" in factories:
         ctrl = factories["controller"](r, i, spec)
     else:
-        kind = blocks.FxRLSFollower if spec.schedule.joint_dwell > 0 else blocks.FxRLSController
-        ctrl = kind(r.n_q, lam=r.lambda_q, p0=r.p0_q, trace_max=r.trace_max, delay=delay)
+        ctrl = _rls_controller(r, i, spec)
     if r.theta0_q is not None:
         _initial_taps(ctrl, r, i)
     idn, xrn, ctn = Names.identifier(i), Names.reference(i), Names.controller(i)
@@ -287,6 +310,24 @@ def _add_region(g: Graph, spec: FreqSepSpec, i: int, act: str, j: int, delay: in
     err = f"bank_e.out{i}" if spec.schedule.error == "subband" else "e"
     g.connect(err, f"{ctn}.e")
     g.connect(f"scheduler.adapt{i}", f"{ctn}.enable")
+    if ctrl.input("excited") is not None:
+        g.connect("scheduler.excited", f"{ctn}.excited")
+
+
+def _auto_level(spec: FreqSepSpec, act: str, c: int) -> blocks.AutoExcitation:
+    """The automatic excitation level of actuator ``act`` (its regions with ``"auto"``)."""
+    s = spec.schedule
+    limit = spec.command_limit(act)
+    ract = spec.region_actuator_index()
+    return blocks.AutoExcitation(
+        [ract[i] == c and r.excitation == AUTO for i, r in enumerate(spec.regions)],
+        AUTO_START * limit,
+        ratio_db=s.excitation_ratio_db,
+        listen=s.listen,
+        settle=s.excitation_settle or max(s.warmup // 2, s.excitation_every),
+        every=s.excitation_every,
+        limit=limit,
+    )
 
 
 def _wire_joint(g: Graph, spec: FreqSepSpec, n_q: int) -> None:
@@ -375,10 +416,27 @@ def _rls_identifier(r, i, spec, **kw):
     )
 
 
+def supervisor_options(spec: FreqSepSpec) -> dict:
+    """The controllers' ``supervisor_*`` parameters from ``spec.schedule`` (off in the joint
+    phase, whose taps the followers copy)."""
+    s = spec.schedule
+    return {
+        "supervisor_window": 0 if s.joint_dwell > 0 else s.supervisor_window,
+        "supervisor_margin_db": s.supervisor_margin_db,
+        "supervisor_reopen": s.supervisor_reopen,
+        "supervisor_max_strikes": s.supervisor_max_strikes,
+    }
+
+
 def _rls_controller(r, i, spec, **kw):
     kind = blocks.FxRLSFollower if spec.schedule.joint_dwell > 0 else blocks.FxRLSController
     return kind(
-        r.n_q, lam=r.lambda_q, p0=r.p0_q, trace_max=r.trace_max, delay=error_delay(spec), **kw
+        r.n_q,
+        lam=r.lambda_q,
+        p0=r.p0_q,
+        trace_max=r.trace_max,
+        delay=error_delay(spec),
+        **{**supervisor_options(spec), **kw},
     )
 
 
@@ -406,7 +464,9 @@ VARIANTS = {
     "controller": {
         "rls": (_rls_controller, "FxRLSController (lambda_q, p0_q, trace_max)"),
         "nlms": (
-            lambda r, i, spec, **kw: blocks.FxNLMSController(r.n_q, delay=error_delay(spec), **kw),
+            lambda r, i, spec, **kw: blocks.FxNLMSController(
+                r.n_q, delay=error_delay(spec), **{**supervisor_options(spec), **kw}
+            ),
             "FxNLMSController (parameters mu, delta, decay, decay_every)",
         ),
     },

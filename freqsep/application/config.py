@@ -37,10 +37,11 @@ prints every key with its default and meaning, from :func:`describe_keys`)::
     p0_s = 1000.0
     p0_q = 100.0
     trace_max = 1e6
-    excitation = [22.1, 65.3, 30.9, 2.6]
+    excitation = [22.1, 65.3, 30.9, 2.6]   # or "auto" (the default)
 
     [schedule]                # see freqsep.application.ScheduleSpec
-    mode = "sequential"
+    mode = "sequential"       # or "tracking" (the built-in run's), "simultaneous"
+    listen = 20000            # samples of listening before anything starts
     warmup = 100000
     min_dwell = 150000
     max_dwell = 350000
@@ -87,7 +88,7 @@ from typing import Any
 import numpy as np
 
 from ..library.evaluation import EvaluationSettings
-from .spec import MAX_COMMAND, FreqSepSpec, RegionSpec, ScheduleSpec, SpecError
+from .spec import AUTO, MAX_COMMAND, FreqSepSpec, RegionSpec, ScheduleSpec, SpecError
 
 PES_SCALE_BENCHMARK = 1e9
 """The built-in drive's PES is in metres; runs use nm (P and R scaled by 1e9) for conditioning."""
@@ -224,14 +225,17 @@ BUILTIN = {
     "name": "builtin",
     "samples": 2_000_000,
     "models": {"kind": "benchmark", "case": 2},
-    "regions": {
-        "count": 4,
-        "actuator": ["vcm", "vcm", "ma", "ma"],
-        "excitation": [2.0, 2.9, 0.41, 0.63],
+    "regions": {"count": 4, "actuator": ["vcm", "vcm", "ma", "ma"]},
+    "schedule": {
+        "mode": "tracking",
+        "warmup": 100_000,
+        "min_dwell": 100_000,
+        "max_dwell": 300_000,
     },
-    "schedule": {"warmup": 100_000, "min_dwell": 100_000, "max_dwell": 300_000},
 }
-"""The built-in run (``freqsep run`` with no config): the benchmark drive, case 2."""
+"""The built-in run (``freqsep run`` with no config): the benchmark drive, case 2, in the
+robust default: ``tracking`` schedule, automatic excitation (``excitation = "auto"``, the
+default), the regions' supervisors on (the default)."""
 
 
 def default_config(overrides: Mapping[str, Any] | None = None) -> RunConfig:
@@ -577,6 +581,14 @@ def _choices(names) -> str:
     return quoted[0] if len(quoted) == 1 else ", ".join(quoted[:-1]) + " or " + quoted[-1]
 
 
+def _region_type(key: str, value: Any, fields: dict) -> Any:
+    """The type a region key's value is checked against (``excitation``: a number, or
+    ``"auto"``)."""
+    if key == "excitation":
+        return "str" if value == AUTO else "float"
+    return fields[key].type
+
+
 def _regions(t: dict, drive, where: str) -> list[RegionSpec]:
     _unknown(t, REGION_TABLE, where, "regions.")
     if "edges_hz" in t:
@@ -615,10 +627,11 @@ def _regions(t: dict, drive, where: str) -> list[RegionSpec]:
                     "(give one value, or one per region)"
                 )
             values[key] = [
-                _typed(x, fields[key].type, f"regions.{key}[{i}]", where) for i, x in enumerate(v)
+                _typed(x, _region_type(key, x, fields), f"regions.{key}[{i}]", where)
+                for i, x in enumerate(v)
             ]
         else:
-            values[key] = [_typed(v, fields[key].type, f"regions.{key}", where)] * n
+            values[key] = [_typed(v, _region_type(key, v, fields), f"regions.{key}", where)] * n
     return [
         RegionSpec(
             band_hz=None if edges is None else (float(edges[i][0]), float(edges[i][1])),

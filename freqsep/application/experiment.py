@@ -18,7 +18,7 @@ from ..graphs.errors import NonFiniteError
 from ..graphs.simulation import progress_printer
 from ..library import evaluation, lti
 from ..library.scenario import signal_stream
-from .builder import FreqSepGraph, frequency_separation
+from .builder import FreqSepGraph, Names, frequency_separation
 from .config import RunConfig
 
 METRICS_SCHEMA = {
@@ -32,6 +32,18 @@ METRICS_SCHEMA = {
     "simulation_seconds": "the compiled loop, alone",
     "evaluation_seconds": "streaming statistics, bounds and errors, alone",
     "figure_seconds": "writing the figures (0 with --no-figures)",
+    "supervisor": {
+        "events": "reverts of W_i by the regions' supervisors, all regions",
+        "regions": [
+            {
+                "reverts": "reverts of this region's W_i",
+                "revert_samples": "samples of the first reverts (at most 32)",
+                "switched_off": "the region's control was switched off (too many reverts)",
+                "rejected_model_samples": "samples on which the filtered reference rejected the "
+                "identified model (a pole at or outside its max_pole_radius)",
+            }
+        ],
+    },
     "pes_peak": {
         "without": "max |d| over the evaluation window (PES without feed-forward)",
         "with": "max |e| over the evaluation window",
@@ -243,6 +255,7 @@ def run_experiment(
         "samples": n,
         "samples_per_second": n / max(timings["simulation"], 1e-12),
         "schedule": {"done_at": done, "events": events.tolist()},
+        "supervisor": supervisor_report(sim, n_reg),
     }
     if evaluator is not None:
         start = evaluation.evaluation_window(n, done, config.evaluation).start
@@ -256,6 +269,27 @@ def run_experiment(
         res.metrics[f"{key}_seconds"] = v
     res.metrics["figure_seconds"] = 0.0  # the command line times its figures
     return res
+
+
+def supervisor_report(sim, n_reg: int) -> dict[str, Any]:
+    """The supervisors' reverts and the filtered references' rejected models, per region."""
+    names = Names
+    per_region = []
+    for i in range(n_reg):
+        ctrl = sim.state(names.controller(i))
+        xref = sim.state(names.reference(i))
+        entry: dict[str, Any] = {"reverts": 0, "revert_samples": [], "switched_off": False}
+        if "sup_events" in ctrl:
+            log = ctrl["sup_log"]
+            entry = {
+                "reverts": int(ctrl["sup_events"][0]),
+                "revert_samples": [int(x) for x in log[log >= 0]],
+                "switched_off": bool(ctrl["sup_open"][0] < 0),
+            }
+        if "rejected" in xref:
+            entry["rejected_model_samples"] = int(xref["rejected"][0])
+        per_region.append(entry)
+    return {"events": sum(r["reverts"] for r in per_region), "regions": per_region}
 
 
 def _explained(exc: NonFiniteError, built: FreqSepGraph, sim) -> NonFiniteError:

@@ -230,7 +230,8 @@ def spectra_figure(res) -> Figure:
 
 
 def trace_figure(res) -> Figure:
-    """PES RMS over blocks of samples, with the region switches marked."""
+    """PES RMS over blocks of samples, with the region switches and the supervisors' reverts
+    marked."""
     spec = res.config.spec
     unit = pes_unit(res)
     block = TRACE_BLOCK
@@ -254,6 +255,22 @@ def trace_figure(res) -> Figure:
             label = f" R{i} frozen" if i < n_reg else " joint phase done"
             ax.axvline(stop / spec.fs, color="k", ls="--", lw=0.8)
             ax.text(stop / spec.fs, top, label, fontsize=7, va="top", rotation=90)
+    reverts = [
+        (i, k)
+        for i, r in enumerate(res.metrics.get("supervisor", {}).get("regions", []))
+        for k in r.get("revert_samples", [])
+    ]
+    for i, k in reverts:
+        ax.axvline(k / spec.fs, color="tab:orange", ls="-", lw=0.8, alpha=0.8)
+        ax.text(
+            k / spec.fs,
+            top,
+            f" R{i} reverted",
+            fontsize=6,
+            va="top",
+            rotation=90,
+            color="tab:orange",
+        )
     if res.window.stop:
         ax.axvspan(res.window.start / spec.fs, res.window.stop / spec.fs, color="0.93", zorder=0)
     ax.set_xlim(0, max(t[-1] + 0.5 * block / spec.fs, 1e-9) if t.size else 1.0)
@@ -271,6 +288,9 @@ def trace_figure(res) -> Figure:
         Line2D([], [], color="k", ls="--", lw=0.8),
     ]
     labels += ["controller phase starts", "region frozen"]
+    if reverts:
+        handles.append(Line2D([], [], color="tab:orange", lw=0.8))
+        labels.append("supervisor reverted W_i")
     ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9)
     ax.grid(alpha=0.3, which="both")
     return fig

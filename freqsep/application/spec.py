@@ -15,6 +15,13 @@ from typing import Any
 
 import numpy as np
 
+from ..blocks.supervision import (
+    DEFAULT_MARGIN_DB,
+    DEFAULT_MAX_STRIKES,
+    DEFAULT_REOPEN,
+    DEFAULT_WINDOW,
+)
+
 
 class SpecError(ValueError):
     """An invalid experiment description; the message names the key and what is allowed."""
@@ -35,7 +42,10 @@ class RegionSpec:
     * ``p0_q``: initial covariance of the controller (times the identity), > 0;
     * ``trace_max``: largest trace of a covariance (larger ones are rescaled), > 0;
     * ``excitation``: level (standard deviation, actuator units) of the white excitation
-      while the region identifies, 0 <= level <= the actuator's ``max_command``;
+      while the region identifies, 0 <= level <= the actuator's ``max_command``; or ``"auto"``
+      (the default): set during the identification by :class:`~freqsep.blocks.AutoExcitation`
+      so that the excitation's in-band PES is ``schedule.excitation_ratio_db`` above the
+      vibration's, measured in the listening phase (``schedule.listen``);
     * ``bands``: the region as a set of adjacent bands of the bank, by index from 0 (the
       bank has ``bank_bands`` bands), instead of ``band_hz``; bands no region takes are not
       controlled (e.g. ``[0]``, ``[2]``, ``[4]``, ``[6]`` of a 7-band bank);
@@ -57,7 +67,7 @@ class RegionSpec:
     p0_s: float = 1e3
     p0_q: float = 1e2
     trace_max: float = 1e6
-    excitation: float = 1.0
+    excitation: float | str = "auto"
     bands: tuple[int, ...] | int | None = None
     lambda_m: float | None = None
     p0_m: float | None = None
@@ -105,8 +115,9 @@ def _check_region_extras(r: RegionSpec, key: str) -> None:
 class ScheduleSpec:
     """Algorithm 1's schedule (see :class:`~freqsep.blocks.RegionScheduler`).
 
-    * ``mode``: ``"sequential"`` (one region after another, Algorithm 1) or ``"simultaneous"``
-      (every region at once);
+    * ``mode``: ``"sequential"`` (one region after another, Algorithm 1), ``"simultaneous"``
+      (every region at once) or ``"tracking"`` (sequential, and a converged region's controller
+      keeps adapting through its frozen model, so that it follows a drifting vibration);
     * ``warmup``: samples of identification (with excitation) before a region's controller
       starts;
     * ``min_dwell``: fewest samples of a region's controller phase before it may freeze;
@@ -121,7 +132,21 @@ class ScheduleSpec:
     * ``joint_dwell``: samples of the optional joint phase (0: none, see below);
     * ``reference_taps``: taps of the joint phase's cross-correlation models G_i of R;
     * ``p0_joint``: initial covariance of the joint FxRLS (times the identity);
-    * ``lambda_joint``: forgetting factor of the joint FxRLS (default: region 0's ``lambda_q``).
+    * ``lambda_joint``: forgetting factor of the joint FxRLS (default: region 0's ``lambda_q``);
+    * ``listen``: samples at the start in which nothing adapts and nothing is excited: the
+      supervisors and the automatic excitation measure the PES without control then;
+    * ``excitation_ratio_db``: target of ``excitation = "auto"``: the excitation's in-band PES
+      power this many dB above the vibration's;
+    * ``excitation_settle``: samples at the start of a region's identification in which its
+      automatic level is adjusted (then held; default half of ``warmup``);
+    * ``excitation_every``: samples per adjustment of an automatic level;
+    * ``supervisor_window``: samples per window of each region's supervisor (0: none, the
+      paper's algorithm verbatim; see :mod:`freqsep.blocks.supervision`);
+    * ``supervisor_margin_db``: how much worse than its estimated PES without control a
+      region's subband PES may be over a window before its W_i is reverted;
+    * ``supervisor_reopen``: samples of re-opened adaptation after a revert;
+    * ``supervisor_max_strikes``: harmful windows in a row after which a region's control stays
+      off.
 
     Optional joint phase (off with ``joint_dwell = 0``, the default): during each region's
     warm-up a ``reference_taps``-tap FIR model G_i of its actuator's R is also estimated by
@@ -148,7 +173,23 @@ class ScheduleSpec:
     reference_taps: int = 128
     p0_joint: float = 100.0
     lambda_joint: float | None = None
+    listen: int = DEFAULT_WINDOW
+    excitation_ratio_db: float = 10.0
+    excitation_settle: int | None = None
+    excitation_every: int = 2_000
+    supervisor_window: int = DEFAULT_WINDOW
+    supervisor_margin_db: float = DEFAULT_MARGIN_DB
+    supervisor_reopen: int = DEFAULT_REOPEN
+    supervisor_max_strikes: int = DEFAULT_MAX_STRIKES
 
+    @property
+    def supervised(self) -> bool:
+        """Whether the regions' supervisors are on (``supervisor_window > 0``)."""
+        return self.supervisor_window > 0
+
+
+AUTO = "auto"
+"""``RegionSpec.excitation`` value: the level is set during identification."""
 
 MAX_COMMAND = 1e6
 """Generic limit of a command level (actuator units) for an actuator without its own
@@ -207,6 +248,11 @@ class FreqSepSpec:
     def region_actuator_index(self) -> list[int]:
         names = self.actuator_names
         return [names.index(r.actuator) for r in self.regions]
+
+    @property
+    def auto_excitation(self) -> bool:
+        """Whether any region's excitation level is ``"auto"``."""
+        return any(r.excitation == AUTO for r in self.regions)
 
     def command_limit(self, actuator: str) -> float:
         """The largest command level of ``actuator`` (``max_command``, else :data:`MAX_COMMAND`)."""
@@ -277,11 +323,15 @@ def check_spec(spec: FreqSepSpec) -> None:
             _in_unit_interval(getattr(r, lam), f"{key}.{lam}")
         for pos in ("p0_s", "p0_q", "trace_max"):
             _positive(getattr(r, pos), f"{key}.{pos}")
-        if not (_is_number(r.excitation) and r.excitation >= 0):
-            raise SpecError(f"{key}.excitation: must be a finite level >= 0, got {r.excitation!r}")
+        if r.excitation == AUTO:
+            pass
+        elif not (_is_number(r.excitation) and r.excitation >= 0):
+            raise SpecError(
+                f"{key}.excitation: must be a finite level >= 0 or 'auto', got {r.excitation!r}"
+            )
         _check_region_extras(r, key)
         limit = spec.command_limit(r.actuator)
-        if r.excitation > limit:
+        if r.excitation != AUTO and r.excitation > limit:
             raise SpecError(
                 f"{key}.excitation: {r.excitation:g} is above the {r.actuator!r} actuator's "
                 f"limit max_command = {limit:g} (actuator units)"
@@ -289,8 +339,38 @@ def check_spec(spec: FreqSepSpec) -> None:
     if any(r.n_q != spec.regions[0].n_q for r in spec.regions):
         raise SpecError("regions.n_q: every region must have the same n_q (the scheduler's input)")
     s = spec.schedule
-    if s.mode not in ("sequential", "simultaneous"):
-        raise SpecError(f"schedule.mode: must be 'sequential' or 'simultaneous', got {s.mode!r}")
+    if s.mode not in ("sequential", "simultaneous", "tracking"):
+        raise SpecError(
+            f"schedule.mode: must be 'sequential', 'simultaneous' or 'tracking', got {s.mode!r}"
+        )
+    _whole(s.listen, "schedule.listen", 0, " (0: no listening phase)")
+    _whole(s.excitation_every, "schedule.excitation_every", 1)
+    if s.excitation_settle is not None:
+        _whole(s.excitation_settle, "schedule.excitation_settle", s.excitation_every)
+    if not _is_number(s.excitation_ratio_db):
+        raise SpecError(
+            f"schedule.excitation_ratio_db: must be a finite ratio in dB, got "
+            f"{s.excitation_ratio_db!r}"
+        )
+    if spec.auto_excitation:
+        if s.listen == 0:
+            raise SpecError(
+                "schedule.listen: excitation = 'auto' measures the PES in the listening phase; "
+                "give listen > 0 (e.g. 20000) or explicit excitation levels"
+            )
+        if s.mode == "simultaneous" or s.joint_dwell > 0:
+            raise SpecError(
+                "regions.excitation: 'auto' needs schedule.mode = 'sequential' or 'tracking' "
+                "(one region excited at a time) and no joint phase; give explicit levels"
+            )
+    _whole(s.supervisor_window, "schedule.supervisor_window", 0, " (0: no supervisor)")
+    _whole(s.supervisor_reopen, "schedule.supervisor_reopen", 0)
+    _whole(s.supervisor_max_strikes, "schedule.supervisor_max_strikes", 1)
+    if not (_is_number(s.supervisor_margin_db) and s.supervisor_margin_db >= 0):
+        raise SpecError(
+            "schedule.supervisor_margin_db: must be a finite margin >= 0 dB, "
+            f"got {s.supervisor_margin_db!r}"
+        )
     if s.error not in ("subband", "fullband"):
         raise SpecError(f"schedule.error: must be 'subband' or 'fullband', got {s.error!r}")
     for key in ("warmup", "max_dwell", "check_every"):

@@ -226,8 +226,12 @@ def test_prototype_like_toml_runs_with_a_recorded_excitation(tmp_path, record):
     assert isinstance(cfg.spec.blocks["excitation"], builder.excitation_by_actuator)
     res = freqsep.run(cfg, record, save_signals=True)
     u = np.asarray(res.signals["u_vcm"])
-    # during region 0's warm-up its W is zero: the VCM command is the recorded excitation
-    assert np.array_equal(u[:4000], 1.0 * w[:4000])
+    # nothing is excited while the scheduler listens; during region 0's warm-up its W is zero:
+    # the VCM command is the recorded excitation (played from sample 0)
+    L = cfg.spec.schedule.listen
+    assert L == 20_000
+    assert np.all(u[:L] == 0.0)
+    assert np.array_equal(u[L : L + 4000], 1.0 * w[L : L + 4000])
     assert res.metrics["schedule"]["done_at"] > 0
 
 

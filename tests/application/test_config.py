@@ -123,7 +123,21 @@ def test_integral_floats_are_whole_numbers(tmp_path, text, value):
         ('fs = "abc"', r"fs must be a sample rate in Hz \(a number\), got 'abc'"),
         ("[schedule]\nexcite_during_control = 0", r"schedule.excite_during_control must be true"),
         ("samples = 19_999", r"samples = 19,999 is too short: a run needs at least 20,000"),
-        ("[models]\nmax_command = {vcm = 0.5}", r"regions\[0\].excitation: 1 is above .*= 0.5 "),
+        (
+            "[models]\nmax_command = {vcm = 0.5}\n[regions]\nexcitation = 1.0",
+            r"regions\[0\].excitation: 1 is above .*= 0.5 ",
+        ),
+        ("[regions]\nexcitation = 'loud'", r"regions.excitation must be a finite number"),
+        (
+            "[regions]\nexcitation = 'auto'\n[schedule]\nlisten = 0",
+            r"schedule.listen: excitation = 'auto' measures the PES in the listening phase",
+        ),
+        (
+            "[schedule]\nmode = 'simultaneous'",
+            r"regions.excitation: 'auto' needs schedule.mode = 'sequential' or 'tracking'",
+        ),
+        ("[schedule]\nmode = 'drifting'", r"schedule.mode: must be 'sequential', 'simultaneous'"),
+        ("[schedule]\nsupervisor_margin_db = -1", r"schedule.supervisor_margin_db: must be"),
     ],
 )
 def test_types_and_limits_are_checked(tmp_path, text, match):

@@ -47,7 +47,24 @@ def _stable_theta(n_a, n_b, n_m, seed):
 
 
 def _ctrl_inputs(seed):
-    return {"a": _x(N, seed), "x": _x(N, seed + 1), "e": _x(N, seed + 2), "enable": ON}
+    return {
+        "a": _x(N, seed),
+        "x": _x(N, seed + 1),
+        "e": _x(N, seed + 2),
+        "enable": ON,
+        "excited": np.zeros(N),
+    }
+
+
+# the supervisor judges windows of 40 samples: the excitation on in samples 40-79 (windows 1-2
+# not judged); random e against the adapting taps makes some windows harmful (reverts), so the
+# revert, re-open and strike paths run in the JIT / debug / chunked comparisons
+_EXCITED = np.zeros(N)
+_EXCITED[40:80] = 1.0
+
+
+def _supervised_inputs(seed):
+    return {**_ctrl_inputs(seed), "excited": _EXCITED}
 
 
 # -- identification, filtered reference, controller -------------------------------------------
@@ -116,6 +133,22 @@ FEEDFORWARD_CASES = {
         {"enable": OFF_AT_M},
         1,
     ),
+    "fxrls_supervised": (
+        lambda: blocks.FxRLSController(
+            3, lam=0.99, delay=2, supervisor_window=40, supervisor_reopen=30
+        ),
+        _supervised_inputs(13),
+        {"enable": OFF_AT_M},
+        3,
+    ),
+    "fxnlms_supervised": (
+        lambda: blocks.FxNLMSController(
+            2, mu=0.2, supervisor_window=40, supervisor_margin_db=0.0, supervisor_max_strikes=2
+        ),
+        _supervised_inputs(14),
+        {"enable": OFF_AT_M},
+        1,
+    ),
     "fxnlms_delay2_decay": (
         lambda: blocks.FxNLMSController(2, mu=0.2, decay=0.999, decay_every=7, delay=2),
         _ctrl_inputs(12),
@@ -128,6 +161,9 @@ FEEDFORWARD_CASES = {
 @pytest.mark.parametrize("case", sorted(FEEDFORWARD_CASES))
 def test_feedforward_contract(case, check_contract):
     make, inputs, perturb, lag = FEEDFORWARD_CASES[case]
+    if lag is not None and "excited" in inputs:
+        # a controller's supervisor reads `excited` only at a window's end
+        lag = {**dict.fromkeys(inputs, lag), "excited": None}
     check_contract(make, inputs, perturb=perturb, later_effect=lag)
 
 
@@ -332,6 +368,7 @@ JOINT_CASES = {
             "x": _x(N, 86),
             "e": _x(N, 70),
             "enable": _FOLLOW_EN,
+            "excited": np.zeros(N),
             "theta_joint": _x((N, 3), 87),
         },
         {"enable": ON, "e": _E_FROM_M},
@@ -345,6 +382,7 @@ JOINT_CASES = {
             "x": _x(N, 89),
             "e": _x(N, 70),
             "enable": _FOLLOW_EN,
+            "excited": np.zeros(N),
             "theta_joint": _x(N, 90),
         },
         {"enable": ON, "e": _E_FROM_M},
@@ -357,6 +395,8 @@ JOINT_CASES = {
 @pytest.mark.parametrize("case", sorted(JOINT_CASES))
 def test_joint_contract(case, check_contract):
     make, inputs, perturb, lag, n_debug = JOINT_CASES[case]
+    if "excited" in inputs:
+        lag = {**dict.fromkeys(inputs, lag), "excited": None}
     check_contract(make, inputs, perturb=perturb, later_effect=lag, n_debug=n_debug)
 
 

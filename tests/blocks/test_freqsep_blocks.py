@@ -94,6 +94,8 @@ def controller_graph(a, d, plant_b, n_q, delay=0, enable=1.0):
     g.connect("d", "e.in0")
     g.connect("e", "W.e")
     g.connect("en", "W.enable")
+    g.add("quiet", blocks.Constant(0.0))
+    g.connect("quiet", "W.excited")
     g.add("pe", blocks.Probe())
     g.connect("e", "pe")
     g.add("th", blocks.Probe())
@@ -228,7 +230,7 @@ def test_fxrls_with_delay_takes_phi_from_x_delayed_by_d_closed_form_first_step(r
     enable = (np.arange(n) == k0).astype(float)
     out = run_block(
         blocks.FxRLSController(n_q, lam=lam, p0=p0, delay=D),
-        {"a": a, "x": x, "e": e, "enable": enable},
+        {"a": a, "x": x, "e": e, "enable": enable, "excited": np.zeros(n)},
         n,
     )
     phi = x[k0 - D - np.arange(n_q)]
@@ -266,6 +268,8 @@ def test_fxrls_with_delay_converges_to_the_least_squares_optimum(D):
     g.connect("d", "e.in0")
     g.chain("e", "late", "W.e")
     g.connect("en", "W.enable")
+    g.add("quiet", blocks.Constant(0.0))
+    g.connect("quiet", "W.excited")
     for src, name in (("e", "pe"), ("W.theta", "th")):
         g.add(name, blocks.Probe())
         g.connect(src, name)

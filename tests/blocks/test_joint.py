@@ -177,6 +177,8 @@ def test_follower_takes_the_given_taps_only_while_not_adapting():
     for p in ("a", "x", "e"):
         g.connect(p, f"W.{p}")
     g.connect("en", "W.enable")
+    g.add("quiet", blocks.Constant(0.0))
+    g.connect("quiet", "W.excited")
     g.connect("tj", "W.theta_joint")
     g.add("th", blocks.Probe())
     g.connect("W.theta", "th")

@@ -27,14 +27,14 @@ CONTRACT_CASES = {
     # (make, inputs, perturb, later_effect)
     "fxnlms": (
         lambda: blocks.FxNLMSController(3, mu=0.5, decay=0.9, decay_every=10),
-        {"a": _x(N, 1), "x": _x(N, 2), "e": _x(N, 3), "enable": ON},
+        {"a": _x(N, 1), "x": _x(N, 2), "e": _x(N, 3), "enable": ON, "excited": 0 * ON},
         {"enable": OFF_AT_M},
         1,
     ),
     # x(k) enters the update at k + D: visible at k + D + 1 (as the FxRLS block)
     "fxnlms_delay5_theta0": (
         lambda: blocks.FxNLMSController(4, mu=0.2, delay=5, theta0=[0.1, 0.2, 0.3, 0.4]),
-        {"a": _x(N, 4), "x": _x(N, 5), "e": _x(N, 6), "enable": ON},
+        {"a": _x(N, 4), "x": _x(N, 5), "e": _x(N, 6), "enable": ON, "excited": 0 * ON},
         {"enable": OFF_AT_M},
         6,
     ),
@@ -62,6 +62,8 @@ CONTRACT_CASES = {
 @pytest.mark.parametrize("case", sorted(CONTRACT_CASES))
 def test_block_contract(case, check_contract):
     make, inputs, perturb, lag = CONTRACT_CASES[case]
+    if "excited" in inputs:  # read by the supervisor only at a window's end
+        lag = {**dict.fromkeys(inputs, lag), "excited": None}
     check_contract(make, inputs, perturb=perturb, later_effect=lag)
 
 
@@ -86,6 +88,8 @@ def _loop(ctrl, n, seed=0):
     g.connect("R", "e.in1")
     g.connect("e", "ctrl.e")
     g.connect("on", "ctrl.enable")
+    g.add("quiet", blocks.Constant(0.0))
+    g.connect("quiet", "ctrl.excited")
     g.add("theta", blocks.Probe())
     g.connect("ctrl.theta", "theta")
     g.add("pes", blocks.Probe())

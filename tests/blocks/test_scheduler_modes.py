@@ -260,3 +260,32 @@ def test_simultaneous_mode_stops_every_region_at_max_dwell_when_one_never_conver
     assert events == [[10, 55], [10, 55]]
     np.testing.assert_array_equal(rec["level0"], on(n, (0, 55)))
     np.testing.assert_array_equal(rec["level1"], 2.0 * on(n, (0, 55)))
+
+
+def test_tracking_keeps_converged_regions_adapting_and_listen_delays_everything():
+    """``mode = "tracking"``: the events of the sequential schedule; ``adapt_i`` is 1.0 for every
+    region before the active one and, after the last, for all; identification and excitation as
+    in the sequential mode. ``listen = L``: every output zero for samples 0..L-1 and every event
+    L samples later; ``excited`` is 1.0 exactly while some level is above 0."""
+    kw = dict(warmup=30, min_dwell=40, max_dwell=90, check_every=10)
+    n, L = 600, 25
+    thetas = [constant([1.0, 2.0], n)] * 3
+    ev_seq, rec_seq = run_scheduler(thetas, [0, 0, 1], [1.0, 2.0, 3.0], n, **kw)
+    ev, rec = run_scheduler(thetas, [0, 0, 1], [1.0, 2.0, 3.0], n, mode="tracking", **kw)
+    assert ev == ev_seq == constant_events(30, 40, 90, 10, 3)
+    for i in range(3):
+        np.testing.assert_array_equal(rec[f"identify{i}"], rec_seq[f"identify{i}"])
+        start, stop = ev[i]
+        adapt = rec[f"adapt{i}"]
+        assert np.all(adapt[:start] == 0.0) and np.all(adapt[start:] == 1.0)
+        assert np.all(rec_seq[f"adapt{i}"][stop:] == 0.0)
+    for c in range(2):
+        np.testing.assert_array_equal(rec[f"level{c}"], rec_seq[f"level{c}"])
+    excited = (rec["level0"] > 0) | (rec["level1"] > 0)
+    np.testing.assert_array_equal(rec["excited"], excited.astype(float))
+    longer = [constant([1.0, 2.0], n + L)] * 3
+    ev_l, rec_l = run_scheduler(longer, [0, 0, 1], [1.0, 2.0, 3.0], n + L, listen=L, **kw)
+    assert ev_l == [[a + L, b + L] for a, b in ev_seq]
+    for port in ("identify0", "adapt0", "level0", "level1", "excited"):
+        assert np.all(rec_l[port][:L] == 0.0)
+        np.testing.assert_array_equal(rec_l[port][L:], rec_seq[port])

@@ -109,7 +109,11 @@ TOML_CASES = [
         '[models]\nkind = "mat"\npath = "/nonexistent/Model.mat"',
         ["models.path", "not found", "/nonexistent/Model.mat"],
     ),
-    ("models-max-command-low", "[models]\nmax_command = 0.5", ["excitation", "max_command"]),
+    (
+        "models-max-command-low",
+        "[models]\nmax_command = 0.5\n[regions]\nexcitation = 1.0",
+        ["excitation", "max_command"],
+    ),
     ("models-max-command-neg", "[models]\nmax_command = -1.0", ["models.max_command"]),
     ("models-max-command-actuator", "[models]\nmax_command = {pzt = 1.0}", ["max_command.pzt"]),
     ("models-pes-unit", "[models]\npes_unit = 3", ["models.pes_unit"]),

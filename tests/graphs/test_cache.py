@@ -172,7 +172,10 @@ def test_cache_folders_are_private(tmp_path, tmpdir_empty):
     res, _ = _run(_env(cache, tmpdir_empty))
     for d in (tmp_path / "new", cache, cache / "graphs", cache / "numba"):
         assert d.stat().st_mode & 0o777 == 0o700, d
-    assert res["numba_cache_dir"] == str(cache / "numba")
+    # one Numba folder per version of the kernel sources (a cached kernel would otherwise keep
+    # code compiled from an older version of a helper it calls from another module)
+    numba_dir = Path(res["numba_cache_dir"])
+    assert numba_dir.parent == cache / "numba" and len(numba_dir.name) == 16
     assert any((cache / "numba").iterdir())  # Numba cached there
 
 

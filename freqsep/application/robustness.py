@@ -1,0 +1,308 @@
+"""The robustness study of FREQ_SEPA: vibration it was not tuned on, on two drives, several seeds.
+
+Each case is a vibration (a ``[vibration]`` table) run on a drive (the authors' ``Model.mat`` or
+the built-in benchmark drive) with the drive's own region layout, and judged against the
+targets of the robustness issue:
+
+* no run stops;
+* no band that holds at least :data:`BAND_SHARE` of the uncontrolled PES power ends more than
+  :data:`BAND_LOSS_DB` worse than no control, or, where the structure's own least-squares
+  optimum loses in that band, more than :data:`BAND_LOSS_DB` below the optimum's figure there;
+* a stationary case reaches :data:`STATIONARY_FRACTION` of its structure bound (dB); a drifting
+  case reaches :data:`DRIFT_FRACTION` of the bound over the last quarter of the run, on that
+  quarter.
+
+Every figure comes from the run's saved signals (``save_signals``: ``a``, ``d``, ``e``) and an
+independent least-squares optimum computed on them
+(:func:`freqsep.library.evaluation.structure_optimum`), so any case can be re-checked from its
+``signals.npz``.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+BAND_SHARE = 0.05
+"""Bands holding less than this share of the uncontrolled PES power are not judged."""
+BAND_LOSS_DB = 0.5
+"""How much worse than no control (or than the optimum's own figure) a judged band may end."""
+STATIONARY_FRACTION = 0.8
+"""Share of the structure bound (dB) a stationary case must reach."""
+DRIFT_FRACTION = 0.7
+"""Share of the last quarter's structure bound a drifting case must reach on that quarter."""
+
+PAPER_MODELS = "../shared/data/aafc/Model.mat"
+"""Where the authors' models are, relative to the project root (never copied into it)."""
+
+BUILTIN_LEVEL_DB = 20 * math.log10(30.0)
+"""The built-in drive's vibration level (30 rad/s^2 RMS) in dB, the level its spectra use."""
+
+
+def _peaks(freqs, qs, levels, offset=0.0):
+    return [
+        {"type": "peak", "frequency_hz": f, "q": q, "level_db": lv + offset}
+        for f, q, lv in zip(freqs, qs, levels, strict=True)
+    ]
+
+
+def _vibration(case: str, offset_db: float) -> dict[str, Any]:
+    """The ``[vibration]`` table of ``case``, its levels shifted by ``offset_db``."""
+    if case == "fan":
+        comps = _peaks(
+            [1200.0, 3100.0, 5500.0, 9400.0, 16500.0],
+            [8.0, 40.0, 5.0, 25.0, 50.0],
+            [0.0, -6.0, -12.0, -20.0, -3.0],
+            offset_db,
+        )
+        return {"kind": "spectrum", "components": comps, "shared_source": False}
+    if case == "broadband":
+        band = {"type": "band", "lo_hz": 500.0, "hi_hz": 8000.0, "order": 4}
+        return {"kind": "spectrum", "components": [{**band, "level_db": offset_db}]}
+    if case == "boundary":
+        comps = _peaks([5220.0, 10440.0, 15000.0], [20.0] * 3, [0.0] * 3, offset_db)
+        return {"kind": "spectrum", "components": comps}
+    if case == "drift":
+        drift = {"type": "drift", "start_hz": 7000.0, "end_hz": 7700.0, "q": 20.0}
+        comps = [{**drift, "level_db": offset_db}, *_peaks([13000.0], [20.0], [0.0], offset_db)]
+        return {"kind": "spectrum", "components": comps, "shared_source": False}
+    if case.startswith("level"):
+        scale = float(case[len("level") :])
+        paper = [2000.0, 7000.0, 13000.0, 18000.0]
+        comps = _peaks(paper, [20.0] * 4, [0.0] * 4, offset_db + 20 * math.log10(scale))
+        return {"kind": "spectrum", "components": comps}
+    raise ValueError(f"unknown robustness case {case!r}; known: {', '.join(CASES)}")
+
+
+CASES = {
+    "fan": "fan-like peaks 1.2/3.1/5.5/9.4/16.5 kHz, Q 5-50, levels over 20 dB",
+    "broadband": "band-limited noise 0.5-8 kHz",
+    "boundary": "peaks on the region boundaries 5.22 and 10.44 kHz, and 15 kHz",
+    "drift": "a 7 kHz peak drifting to 7.7 kHz (10 %) over the run, and 13 kHz",
+    "level0.1": "the paper's peaks at 0.1 x its level",
+    "level10": "the paper's peaks at 10 x its level",
+}
+"""The study's vibration cases."""
+
+DRIFTING = frozenset({"drift"})
+
+ROBUST_DEFAULT = {
+    "schedule.mode": "tracking",
+    "regions.excitation": "auto",
+    "schedule.listen": 20_000,
+}
+"""The study's settings on top of each drive's config: the tracking schedule, the automatic
+excitation and its listening phase (``examples/paper.toml`` has none: Algorithm 1 verbatim)."""
+
+DRIVES = ("paper", "builtin")
+
+
+def case_table(
+    case: str,
+    drive: str,
+    seed: int = 0,
+    *,
+    root: Path | str = ".",
+    samples: int | None = None,
+    overrides: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """The config table of ``case`` on ``drive`` (``"paper"``: the authors' models and
+    ``examples/paper.toml``'s regions; ``"builtin"``: the built-in run)."""
+    from .config import BUILTIN
+
+    root = Path(root)
+    if drive == "paper":
+        import tomllib
+
+        table = tomllib.loads((root / "examples" / "paper.toml").read_text())
+        table["models"]["path"] = str((root / PAPER_MODELS).resolve())
+        offset = 0.0
+    elif drive == "builtin":
+        table = copy.deepcopy(BUILTIN)
+        offset = BUILTIN_LEVEL_DB
+    else:
+        raise ValueError(f"unknown drive {drive!r}; known: {', '.join(DRIVES)}")
+    table["name"] = f"{case}-{drive}-{seed}"
+    table["seed"] = int(seed)
+    table["vibration"] = _vibration(case, offset)
+    if samples is not None:
+        table["samples"] = int(samples)
+    table.pop("record_every", None)
+    for key, value in (overrides or {}).items():
+        node = table
+        *parents, last = key.split(".")
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[last] = value
+    return table
+
+
+@dataclass
+class CaseResult:
+    """One run of the study, judged (see the module docstring)."""
+
+    case: str
+    drive: str
+    seed: int
+    stopped: str | None = None
+    total_db: float = float("nan")
+    bound_db: float = float("nan")
+    quarter_db: float = float("nan")
+    quarter_bound_db: float = float("nan")
+    per_band_db: list[float] = field(default_factory=list)
+    optimum_band_db: list[float] = field(default_factory=list)
+    band_share: list[float] = field(default_factory=list)
+    supervisor_events: int = 0
+
+    @property
+    def drifting(self) -> bool:
+        return self.case in DRIFTING
+
+    @property
+    def fraction(self) -> float:
+        if self.drifting:
+            return self.quarter_db / self.quarter_bound_db
+        return self.total_db / self.bound_db
+
+    @property
+    def worst_band_margin_db(self) -> float:
+        """min over judged bands of (band figure - allowed floor); < 0 fails."""
+        worst = float("inf")
+        for att, opt, share in zip(
+            self.per_band_db, self.optimum_band_db, self.band_share, strict=True
+        ):
+            if share >= BAND_SHARE:
+                floor = min(0.0, opt) - BAND_LOSS_DB
+                worst = min(worst, att - floor)
+        return worst
+
+    def failures(self) -> list[str]:
+        """The targets this run misses (empty: it meets them all)."""
+        if self.stopped is not None:
+            return [f"stopped: {self.stopped}"]
+        out = []
+        if self.worst_band_margin_db < 0:
+            out.append(f"a band {-self.worst_band_margin_db:.2f} dB below its floor")
+        target = DRIFT_FRACTION if self.drifting else STATIONARY_FRACTION
+        if not self.fraction >= target:
+            out.append(f"{100 * self.fraction:.0f} % of the bound (target {100 * target:.0f} %)")
+        return out
+
+
+def _band_powers(x, fs, edges, nperseg):
+    from ..library.evaluation import band_powers
+
+    return band_powers(x, fs, edges, nperseg)
+
+
+def judge(case: str, drive: str, seed: int, spec: Any, signals: Any, metrics: dict) -> CaseResult:
+    """Judge one finished run from its saved signals (``a``, ``d``, ``e``, ``eval_start``)."""
+    from ..library.evaluation import power_reduction_db, structure_optimum
+    from .builder import region_filters
+
+    H, edges = region_filters(spec)
+    ract = list(spec.region_actuator_index())
+    acts = [spec.actuators[a] for a in spec.actuator_names]
+    a, d, e = (np.asarray(signals[k], dtype=float) for k in ("a", "d", "e"))
+    start = int(np.asarray(signals["eval_start"]).reshape(-1)[0])
+    n = a.size
+    n_q = spec.regions[0].n_q
+    skip = 2000
+    nper = 4096
+    res = CaseResult(case, drive, seed)
+    opt = structure_optimum(a, d, H, ract, acts, n_q, skip=start, fs=spec.fs)
+    res.total_db = power_reduction_db(d[start:], e[start:])
+    res.bound_db = opt.reduction_db
+    pd = _band_powers(d[start:], spec.fs, edges, nper)
+    pe = _band_powers(e[start:], spec.fs, edges, nper)
+    po = _band_powers(opt.residual, spec.fs, edges, nper)
+    res.per_band_db = [float(x) for x in 10 * np.log10(pd / pe)]
+    res.optimum_band_db = [float(x) for x in 10 * np.log10(pd / po)]
+    res.band_share = [float(x) for x in pd / pd.sum()]
+    q0 = max(3 * n // 4, skip)
+    res.quarter_db = power_reduction_db(d[q0:], e[q0:])
+    res.quarter_bound_db = structure_optimum(
+        a, d, H, ract, acts, n_q, skip=q0, fs=spec.fs
+    ).reduction_db
+    sup = metrics.get("supervisor") or {}
+    res.supervisor_events = int(sup.get("events", 0) or 0)
+    return res
+
+
+def run_case(
+    case: str,
+    drive: str,
+    seed: int = 0,
+    *,
+    root: Path | str = ".",
+    samples: int | None = None,
+    overrides: dict[str, Any] | None = None,
+) -> CaseResult:
+    """Run one case and judge it; a run that stops is a result (``stopped``), not an error."""
+    from ..graphs.errors import NonFiniteError
+    from .api import run
+    from .config import from_table
+
+    table = case_table(case, drive, seed, root=root, samples=samples, overrides=overrides)
+    cfg = from_table(table, base=Path(root) / "examples", source=f"<robustness {case}>")
+    try:
+        result = run(cfg, save_signals=True)
+    except NonFiniteError as exc:
+        return CaseResult(case, drive, seed, stopped=str(exc).splitlines()[0])
+    out = judge(case, drive, seed, cfg.spec, result.signals, result.metrics)
+    del result
+    return out
+
+
+def study(
+    cases: Iterable[str] = tuple(CASES),
+    drives: Iterable[str] = DRIVES,
+    seeds: Iterable[int] = range(5),
+    *,
+    root: Path | str = ".",
+    samples: int | None = None,
+    overrides: dict[str, Any] | None = None,
+    report: Any = None,
+) -> list[CaseResult]:
+    """Run every (case, drive, seed); ``report(result)`` is called after each."""
+    out = []
+    for case in cases:
+        for drive in drives:
+            for seed in seeds:
+                r = run_case(case, drive, seed, root=root, samples=samples, overrides=overrides)
+                out.append(r)
+                if report is not None:
+                    report(r)
+    return out
+
+
+HEADER = (
+    f"{'case':<10} {'drive':<8} {'seed':>4} {'total':>7} {'bound':>7} {'frac':>5} "
+    f"{'worst band':>10} {'sup':>4}  verdict"
+)
+
+
+def row(r: CaseResult) -> str:
+    """One line of the study's table."""
+    if r.stopped is not None:
+        return f"{r.case:<10} {r.drive:<8} {r.seed:>4} STOPPED: {r.stopped}"
+    fails = r.failures()
+    verdict = "ok" if not fails else "FAIL: " + "; ".join(fails)
+    total, bound = (r.quarter_db, r.quarter_bound_db) if r.drifting else (r.total_db, r.bound_db)
+    return (
+        f"{r.case:<10} {r.drive:<8} {r.seed:>4} {total:7.2f} {bound:7.2f} "
+        f"{100 * r.fraction:4.0f}% {r.worst_band_margin_db:+10.2f} {r.supervisor_events:>4}  "
+        f"{verdict}"
+    )
+
+
+def summary(results: Sequence[CaseResult]) -> str:
+    """The count of runs meeting every target."""
+    ok = sum(not r.failures() for r in results)
+    return f"{ok} of {len(results)} runs meet every target"

@@ -1,0 +1,157 @@
+"""The region supervisor (blocks/supervision.py) in the FxRLS and FxNLMS controllers: it reverts
+W_i when its control makes the PES worse than no control, judged per window."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from freqsep import blocks, graphs
+
+W = 2_000  # supervision window of these tests
+PLANT = [0.0, 0.5, 0.2]
+TARGET = np.array([0.6, -0.3, 0.2])
+
+
+def _signals(n, seed=0, flip_at=None):
+    rng = np.random.default_rng(seed)
+    a = signal.lfilter([1.0], [1.0, -0.7], rng.standard_normal(n))
+    d = -signal.lfilter(PLANT, [1.0], signal.lfilter(TARGET, [1.0], a))
+    if flip_at is not None:  # the "vibration" changes: the disturbance path flips sign
+        d[flip_at:] *= -1.0
+    return a, d + 1e-3 * rng.standard_normal(n)
+
+
+def _loop(ctrl, a, d, enable, excited=None, model_sign=1.0):
+    """e = d + R W a; x = model_sign R a (the controller's model of R)."""
+    n = a.size
+    g = graphs.Graph(fs=1.0)
+    g.add("a", blocks.ArraySource(a))
+    g.add("d", blocks.ArraySource(d))
+    g.add("en", blocks.ArraySource(enable))
+    g.add("ex", blocks.ArraySource(np.zeros(n) if excited is None else excited))
+    g.add("W", ctrl)
+    g.add("R", blocks.FIR(PLANT))
+    g.add("Rx", blocks.FIR(model_sign * np.asarray(PLANT)))
+    g.add("e", blocks.Sum("++"))
+    g.connect("a", "W.a")
+    g.chain("a", "Rx", "W.x")
+    g.chain("W.u", "R", "e.in1")
+    g.connect("d", "e.in0")
+    g.connect("e", "W.e")
+    g.connect("en", "W.enable")
+    g.connect("ex", "W.excited")
+    g.add("pe", blocks.Probe())
+    g.connect("e", "pe")
+    g.add("th", blocks.Probe())
+    g.connect("W.theta", "th")
+    sim = g.compile()
+    out = sim.run(n)
+    return out["pe"], out["th"], sim.state("W")
+
+
+def _rls(**kw):
+    return blocks.FxRLSController(3, lam=0.999, p0=10.0, supervisor_window=W, **kw)
+
+
+def _power(x):
+    return float(np.mean(np.square(x)))
+
+
+def _nlms(**kw):
+    return blocks.FxNLMSController(3, mu=0.05, supervisor_window=W, **kw)
+
+
+@pytest.mark.parametrize("make", [_rls, _nlms])
+def test_a_wrong_model_is_caught_by_the_measured_baseline_and_switched_off(make):
+    """x = -R a: the filtered-x update climbs the error. The first window (taps zero) measures
+    the PES without control; every later harmful window reverts, and after max_strikes the
+    region stays off: the PES ends no worse than without control. Without the supervisor the
+    same loop ends far worse (the test can fail)."""
+    n = 40 * W
+    a, d = _signals(n)
+    enable = np.r_[np.zeros(W), np.ones(n - W)]
+    e, th, st = _loop(make(), a, d, enable, model_sign=-1.0)
+    assert st["sup_events"][0] == 4  # DEFAULT_MAX_STRIKES
+    assert st["sup_open"][0] == -1  # switched off
+    assert np.all(st["theta"] == 0.0)
+    assert _power(e[-10 * W :]) <= _power(d[-10 * W :]) * (1 + 1e-12)
+    log = st["sup_log"][st["sup_log"] >= 0]
+    # the divergence is judged as soon as its energy passes the window's allowance
+    assert W <= log[0] < 2 * W - 1 and np.all(np.diff(log) > 0)
+    _, _, st1 = _loop(make(supervisor_max_strikes=1), a, d, enable, model_sign=-1.0)
+    assert st1["sup_events"][0] == 1 and st1["sup_open"][0] == -1
+    try:  # unsupervised, the same loop diverges (or at least ends far worse)
+        e0, _, st0 = _loop(_off(make), a, d, enable, model_sign=-1.0)
+    except graphs.NonFiniteError:
+        return
+    assert st0["sup_events"][0] == 0
+    assert _power(e0[-10 * W :]) > 2.0 * _power(d[-10 * W :])
+
+
+def _off(make):
+    if make is _rls:
+        return blocks.FxRLSController(3, lam=0.999, p0=10.0, supervisor_window=0)
+    return blocks.FxNLMSController(3, mu=0.05, supervisor_window=0)
+
+
+@pytest.mark.parametrize("listen", [True, False])
+def test_a_frozen_controller_that_the_vibration_left_is_reverted(listen):
+    """Right model, converged W, frozen (enable 0); then the disturbance flips sign, so the
+    frozen W doubles it (4x the power). With a first window without control (``listen``) the
+    measured baseline catches it as soon as the energy passes the window's allowance; without
+    one only the model's estimate e - theta^T phi can, at the end of the first window after the
+    flip. Either way: revert to the last good taps (harmful now too), then to zero, re-open: the
+    FxRLS re-adapts and cancels the new disturbance."""
+    n, flip = 60 * W, 20 * W
+    a, d = _signals(n, seed=1, flip_at=flip)
+    enable = np.r_[np.zeros(W if listen else 0), np.ones(10 * W)]
+    enable = np.r_[enable, np.zeros(n - enable.size)]
+    e, th, st = _loop(_rls(), a, d, enable)
+    np.testing.assert_allclose(th[flip - 1], TARGET, atol=1e-3)  # converged: u cancels d
+    log = st["sup_log"][st["sup_log"] >= 0]
+    if listen:
+        # E reaches 1.06 * B * W after about W * 1.06 / 4 samples
+        assert flip + W // 5 < log[0] < flip + W // 3
+    else:
+        assert st["sup_base"][0] == 0.0
+        assert log[0] == flip + W - 1
+    assert st["sup_events"][0] >= 1  # last good (harmful now; re-opened, it re-adapts)
+    np.testing.assert_allclose(th[-1], -TARGET, atol=1e-3)  # re-adapted to the flipped d
+    assert _power(e[-10 * W :]) < 1e-3 * _power(d[-10 * W :])
+
+
+def test_windows_with_excitation_and_the_window_after_are_not_judged():
+    """The same wrong-model loop with ``excited`` on all the time never reverts; with the
+    excitation on in samples [3W, 5W), nothing is reverted there."""
+    n = 12 * W
+    a, d = _signals(n, seed=2)
+    enable = np.r_[np.zeros(W), np.ones(n - W)]
+    _, _, st = _loop(_rls(), a, d, enable, excited=np.ones(n), model_sign=-1.0)
+    assert st["sup_events"][0] == 0
+    ex = np.zeros(n)
+    ex[3 * W : 5 * W] = 1.0
+    _, _, st = _loop(_rls(supervisor_max_strikes=20), a, d, enable, excited=ex, model_sign=-1.0)
+    log = st["sup_log"][st["sup_log"] >= 0]
+    assert np.any(log < 3 * W)
+    assert not np.any((log >= 3 * W) & (log < 5 * W))
+
+
+def test_no_revert_when_the_control_helps():
+    n = 30 * W
+    a, d = _signals(n, seed=3)
+    enable = np.r_[np.zeros(W), np.ones(n - W)]
+    e, th, st = _loop(_rls(), a, d, enable)
+    assert st["sup_events"][0] == 0
+    assert st["sup_base"][0] == pytest.approx(_power(d[:W]), rel=1e-9)
+    np.testing.assert_allclose(st["theta_good"], th[-1], atol=1e-4)  # taps at the last window end
+
+
+def test_supervisor_parameters_are_checked():
+    with pytest.raises(blocks.BlockError, match="supervisor_margin_db"):
+        blocks.FxRLSController(3, supervisor_margin_db=-1.0)
+    with pytest.raises(blocks.BlockError, match="supervisor_window"):
+        blocks.FxRLSController(3, supervisor_window=-5)
+    with pytest.raises(blocks.BlockError, match="supervisor_max_strikes"):
+        blocks.FxNLMSController(3, supervisor_max_strikes=0)
