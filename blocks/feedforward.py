@@ -181,19 +181,25 @@ def _ctrl_output_scalar(k, p, s, a):
 
 
 @kernel
-def _ctrl_update(k, p, s, a, x, e, enable, excited):
-    theta, P, al, ah, xl, xh = s.theta, s.P, s.a_line, s.a_head, s.x_line, s.x_head
-    phi, Pphi = s.phi, s.Pphi
+def _ctrl_step(p, s, x, e):
+    # the FxRLS step: phi_Q = [x(k-D), ..., x(k-D-nQ+1)], RLS on the target -e
+    theta, xl, xh, phi = s.theta, s.x_line, s.x_head, s.phi
     D = s.delay[0]
-    y_hat = contribution(theta, x, xl, xh, D)
+    for j in range(theta.shape[0]):
+        lag = D + j
+        phi[j] = x if lag == 0 else xl[xh[0] + lag - 1]
+    rls_step(theta, s.P, phi, -e, p.lam[0], p.trace_max[0], s.Pphi)
+
+
+@kernel
+def _ctrl_update(k, p, s, a, x, e, enable, excited):
+    # kept under graphs.compiler.CALL_ABOVE bytecode bytes, so that the graph inlines it
+    y_hat = contribution(s.theta, x, s.x_line, s.x_head, s.delay[0])
     if adapting(s, enable):
-        for j in range(theta.shape[0]):
-            lag = D + j
-            phi[j] = x if lag == 0 else xl[xh[0] + lag - 1]
-        rls_step(theta, P, phi, -e, p.lam[0], p.trace_max[0], Pphi)
+        _ctrl_step(p, s, x, e)
     supervise(k, p, s, e, y_hat, excited)
-    line_push(al, ah, a)
-    line_push(xl, xh, x)
+    line_push(s.a_line, s.a_head, a)
+    line_push(s.x_line, s.x_head, x)
 
 
 class FxRLSController(Block):
