@@ -37,11 +37,14 @@ def _xref_value(s, th):
     return acc
 
 
-@kernel
+@kernel(inline=False)
 def schur_stable(th, n_a, radius, work):
     """Whether every root of ``A(z) = 1 - sum_{j=1}^{n_a} th_j z^-j`` lies inside
     ``|z| < radius`` (Schur-Cohn step-down on ``A(radius z)``: all reflection coefficients of
-    magnitude below 1). ``work`` holds ``n_a + 1`` values; a non-finite ``th`` is unstable."""
+    magnitude below 1). ``work`` holds ``n_a + 1`` values; a non-finite ``th`` is unstable.
+
+    Compiled on its own (called, not inlined): it runs only when the model changed, and
+    inlined it was the largest kernel at eight call sites of a four-region graph."""
     scale = 1.0
     work[0] = 1.0
     for j in range(1, n_a + 1):

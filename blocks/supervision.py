@@ -36,8 +36,6 @@ control. :data:`CLEAR_AFTER` good windows in a row take one strike back. Every r
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .base import fail, finite_float, kernel, whole
@@ -97,11 +95,6 @@ def supervisor_parts(
     return params, state
 
 
-def ratio_of(margin_db: float) -> float:
-    """The power ratio of a margin in dB."""
-    return math.pow(10.0, margin_db / 10.0)
-
-
 @kernel
 def contribution(theta, x, xl, xh, delay):
     """``y_hat = theta^T phi``, ``phi_j = x(k - delay - j)`` (``x`` the current sample, the
@@ -115,11 +108,10 @@ def contribution(theta, x, xl, xh, delay):
 
 @kernel
 def supervise(k, p, s, e, y_hat, excited):
-    """Accumulate one sample; at a window's end judge it. Returns 1 when the taps were
-    reverted, else 0."""
+    """Accumulate one sample; at a window's end, or early for a diverging loop, judge the
+    window (:func:`judge_window`)."""
     if p.sup_window[0] == 0:
-        return 0
-    theta, good = s.theta, s.theta_good
+        return
     s.sup_e2[0] += e * e
     dd = e - y_hat
     s.sup_d2[0] += dd * dd
@@ -127,6 +119,7 @@ def supervise(k, p, s, e, y_hat, excited):
     if excited > 0.5:
         s.sup_dirty[0] = 2
     if s.sup_moved[0] == 0:
+        theta = s.theta
         for j in range(theta.shape[0]):
             if theta[j] != 0.0:
                 s.sup_moved[0] = 1
@@ -134,7 +127,17 @@ def supervise(k, p, s, e, y_hat, excited):
         # a diverging loop is judged as soon as its energy exceeds the whole window's allowance
         early = s.sup_e2[0] > p.sup_ratio[0] * s.sup_base[0] * p.sup_window[0] > 0.0
         if not (early and s.sup_dirty[0] == 0 and s.sup_moved[0] == 1):
-            return 0
+            return
+    judge_window(k, p, s)
+
+
+@kernel(inline=False)
+def judge_window(k, p, s):
+    """Judge the window just accumulated and start the next; revert the taps if it was harmful.
+
+    Called once per window, so it is compiled on its own rather than inlined into every
+    controller of the graph loop."""
+    theta, good = s.theta, s.theta_good
     e2, d2, m = s.sup_e2[0], s.sup_d2[0], s.sup_n[0]
     dirty, moved = s.sup_dirty[0], s.sup_moved[0]
     s.sup_e2[0] = 0.0
@@ -143,10 +146,10 @@ def supervise(k, p, s, e, y_hat, excited):
     s.sup_moved[0] = 0
     if dirty > 0:
         s.sup_dirty[0] = dirty - 1
-        return 0
+        return
     if moved == 0:
         s.sup_base[0] = e2 / m
-        return 0
+        return
     ratio, base = p.sup_ratio[0], s.sup_base[0]
     if not (e2 > ratio * d2 or (base > 0.0 and e2 > ratio * base * m)):
         s.sup_streak[0] += 1
@@ -155,7 +158,7 @@ def supervise(k, p, s, e, y_hat, excited):
             s.sup_streak[0] = 0
         for j in range(theta.shape[0]):
             good[j] = theta[j]
-        return 0
+        return
     s.sup_streak[0] = 0
     s.sup_strikes[0] += 1
     strikes = s.sup_strikes[0]
@@ -167,7 +170,6 @@ def supervise(k, p, s, e, y_hat, excited):
         s.sup_log[n_ev] = k
     s.sup_events[0] = n_ev + 1
     s.sup_open[0] = p.sup_reopen[0] if strikes < p.sup_max_strikes[0] else -1
-    return 1
 
 
 @kernel

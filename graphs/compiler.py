@@ -14,6 +14,7 @@ atomic writes, hash check on load; in memory when the folder is not usable).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -78,8 +79,21 @@ def packed_layout(plan: Plan) -> tuple[dict[str, int], np.ndarray]:
     return slots, np.array(layout or [0], dtype=np.int64)
 
 
-def generate(plan: Plan) -> tuple[str, list[str], list[tuple[str, str]]]:
-    """Python source of the graph loop; also the block order and the port order."""
+INLINE_ENV = "FREQSEP_INLINE"
+"""Environment variable giving :func:`compile_plan`'s default ``inline``: ``0`` (or ``no``,
+``false``, ``off``) calls every kernel; anything else, or unset, inlines them."""
+
+
+def default_inline() -> bool:
+    """``inline`` when the caller gives none: from :data:`INLINE_ENV`, else ``True``."""
+    return os.environ.get(INLINE_ENV, "1").strip().lower() not in ("0", "no", "false", "off")
+
+
+def generate(plan: Plan, inline: bool = True) -> tuple[str, list[str], list[tuple[str, str]]]:
+    """Python source of the graph loop; also the block order and the port order.
+
+    ``inline=False`` calls every kernel as its separately compiled callee (``kernel.called``),
+    see :func:`compile_plan`."""
     blocks = plan.blocks
     names = list(plan.order)
     bidx = {n: i for i, n in enumerate(names)}
@@ -118,9 +132,11 @@ def generate(plan: Plan) -> tuple[str, list[str], list[tuple[str, str]]]:
         i = bidx[n]
         args = ", ".join([f"k, P{i}, S{i}"] + inputs_of(n, True))
         outs = [var[(n, p.name)] for p in b.outputs]
+        fn = b.output_kernel
+        kern = ref(fn, "" if inline or not hasattr(fn, "called") else ".called")
         lines = []
         if b.packed_outputs:
-            lines.append(f"pk{i}, = {ref(b.output_kernel)}({args})")
+            lines.append(f"pk{i}, = {kern}({args})")
             slots = layout_slots.get(n)
             for j, (p, v) in enumerate(zip(b.outputs, outs, strict=True)):
                 if slots is None:  # all outputs scalar: their index is the port's position
@@ -130,9 +146,9 @@ def generate(plan: Plan) -> tuple[str, list[str], list[tuple[str, str]]]:
                 else:
                     lines.append(f"{v} = pk{i}[LAYOUT[{slots + j}]:LAYOUT[{slots + j + 1}]]")
         elif outs:
-            lines.append(f"{', '.join(outs)}, = {ref(b.output_kernel)}({args})")
+            lines.append(f"{', '.join(outs)}, = {kern}({args})")
         else:
-            lines.append(f"{ref(b.output_kernel)}({args})")
+            lines.append(f"{kern}({args})")
         out_lines.append((n, lines))
 
     # Update kernels are independent of each other (each writes its own state from values
@@ -146,7 +162,7 @@ def generate(plan: Plan) -> tuple[str, list[str], list[tuple[str, str]]]:
         i = bidx[n]
         args = ", ".join([f"k, P{i}, S{i}"] + inputs_of(n, False))
         fn = blocks[n].update_kernel
-        big = len(getattr(fn, "py_func", fn).__code__.co_code) >= CALL_ABOVE
+        big = not inline or len(getattr(fn, "py_func", fn).__code__.co_code) >= CALL_ABOVE
         upd_lines.append(f"{ref(fn, '.called' if big and hasattr(fn, 'called') else '')}({args})")
 
     # One cheap test per sample: the sum of the outputs times 0.0 is NaN if any output is NaN or
@@ -196,9 +212,22 @@ def generate(plan: Plan) -> tuple[str, list[str], list[tuple[str, str]]]:
     return "\n".join(lines) + "\n", names, ports
 
 
-def compile_plan(plan: Plan, *, debug: bool = False, cache: bool = True) -> CompiledGraph:
-    """Generate and compile (or load) the graph loop for ``plan``."""
-    source, names, ports = generate(plan)
+def compile_plan(
+    plan: Plan, *, debug: bool = False, cache: bool = True, inline: bool | None = None
+) -> CompiledGraph:
+    """Generate and compile (or load) the graph loop for ``plan``.
+
+    ``inline`` (default :func:`default_inline`): ``True`` inlines the kernels into the loop
+    at Numba IR level (the fastest loop; every new graph structure compiles all its kernels
+    again: 80-95 s cold for the built-in FREQ_SEPA graph on the 2-core machine). ``False``
+    calls each kernel as its own compiled function, compiled once per signature and cached
+    on disk across graphs: a new structure then compiles in seconds once its kernels are
+    cached, but the loop is about 2x slower. The results are the same, bit for bit
+    (``tests/graphs/test_inline_modes.py``).
+    """
+    if inline is None:
+        inline = default_inline()
+    source, names, ports = generate(plan, inline)
     if debug:
         ns: dict[str, Any] = {"GRAPH_JIT": lambda f: f}
         exec(compile(_KERNEL_HEADER + source, "<freqsep-graph-debug>", "exec"), ns)  # noqa: S102

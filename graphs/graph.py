@@ -21,11 +21,18 @@ class Graph(Diagram):
         return validate(self)
 
     def compile(
-        self, *, debug: bool = False, cache: bool = True, chunk: int = 262_144
+        self,
+        *,
+        debug: bool = False,
+        cache: bool = True,
+        chunk: int = 262_144,
+        inline: bool | None = None,
     ) -> Simulation:
         """Validate and compile into a :class:`~freqsep.graphs.simulation.Simulation`.
 
         ``debug=True`` runs the same kernels as plain Python (no JIT); ``cache`` keeps the
-        generated kernel on disk, keyed by the graph's structure.
+        generated kernel on disk, keyed by the graph's structure; ``inline=False`` calls the
+        kernels instead of inlining them: a much quicker first compile, a slower loop, the
+        same results (:func:`~freqsep.graphs.compiler.compile_plan`).
         """
-        return Simulation(self, debug=debug, cache=cache, chunk=chunk)
+        return Simulation(self, debug=debug, cache=cache, chunk=chunk, inline=inline)

@@ -23,7 +23,15 @@ class Simulation:
     for bit) and ``reset()`` restores the initial state.
     """
 
-    def __init__(self, graph, *, debug: bool = False, cache: bool = True, chunk: int = 262_144):
+    def __init__(
+        self,
+        graph,
+        *,
+        debug: bool = False,
+        cache: bool = True,
+        chunk: int = 262_144,
+        inline: bool | None = None,
+    ):
         t0 = time.perf_counter()
         self.graph = graph
         self.plan = validate(graph)
@@ -32,7 +40,7 @@ class Simulation:
         self.fs = self.plan.fs
         self.debug = debug
         self.chunk = max(int(chunk), 1)
-        self._compiled = compile_plan(self.plan, debug=debug, cache=cache)
+        self._compiled = compile_plan(self.plan, debug=debug, cache=cache, inline=inline)
         self._layout = packed_layout(self.plan)[1]
         self.order: list[str] = self._compiled.block_names
         self.blocks: dict[str, Block] = {n: self.plan.blocks[n] for n in self.order}
