@@ -356,6 +356,45 @@ def cmd_drive(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from .application.sweep import load_sweep, progress_line, run_sweep
+
+    sweep = load_sweep(args.sweep)
+    out = Path(args.out or Path("runs") / f"sweep-{Path(args.sweep).stem}")
+    _check_writable(out)
+    where = args.scheduler or f"a local Dask cluster of {args.workers or os.cpu_count()} workers"
+    print(
+        f"freqsep sweep: {len(sweep.points)} points ({', '.join(sweep.varied) or 'no keys'}) "
+        f"on {where}",
+        file=sys.stderr,
+    )
+
+    def show(counts, elapsed):
+        if not args.quiet:
+            print("\r  " + progress_line(counts, elapsed) + "   ", end="", file=sys.stderr)
+
+    res = run_sweep(
+        sweep,
+        out,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        resume=args.resume,
+        progress=show,
+    )
+    if res.ran and not args.quiet:
+        print(file=sys.stderr)
+    failed = [r for r in res.rows if r.get("status") != "ok"]
+    print(
+        f"  {len(res.rows)} points: {len(res.rows) - len(failed)} ok, {len(failed)} failed "
+        f"({res.ran} run now, {res.skipped} kept from before) in {res.wall_seconds:.1f} s; "
+        f"compiling took {100 * res.compile_share:.1f} % of the task time"
+    )
+    for r in failed[:5]:
+        print(f"  failed: point {r['point']}: {r.get('error')}")
+    print(f"  wrote {res.table}, {out / 'rows.jsonl'}, {out / 'sweep.json'}")
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from .benchmarks import run_all
 
@@ -446,6 +485,23 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--case", type=_whole_arg(1), default=2, help="benchmark case 1..9 (default 2)")
     d.add_argument("--out", metavar="DIR", help="output folder (default runs/drive)")
     d.set_defaults(func=cmd_drive)
+    w = sub.add_parser(
+        "sweep",
+        help="run a grid of configs (drives, spectra, seeds, settings) on Dask",
+        description="Run every point of SWEEP.toml's [grid] (and [zip]) on a Dask cluster: "
+        "an embedded LocalCluster, or --scheduler ADDRESS. Writes DIR/results.parquet (or "
+        ".csv), DIR/rows.jsonl, DIR/runs/<point>/metrics.json, DIR/sweep.json and "
+        "DIR/attenuation.png. See examples/sweeps/.",
+    )
+    w.add_argument("sweep", help="sweep file (TOML: base, [set], [grid], [zip], figures)")
+    w.add_argument("--out", metavar="DIR", help="output folder (default runs/sweep-<name>)")
+    w.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://host:8786")
+    w.add_argument(
+        "--workers", type=_whole_arg(1), metavar="N", help="local workers (default: cores)"
+    )
+    w.add_argument("--resume", action="store_true", help="run only the points not yet done")
+    w.add_argument("--quiet", action="store_true", help="no progress line")
+    w.set_defaults(func=cmd_sweep)
     b = sub.add_parser("bench", help="time graphs against hand-fused Numba kernels")
     b.add_argument("--quick", action="store_true", help="shorter runs")
     b.add_argument("--no-peers", action="store_true", help="skip bdsim/PathSim/python-control")

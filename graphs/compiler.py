@@ -212,6 +212,15 @@ def generate(plan: Plan, inline: bool = True) -> tuple[str, list[str], list[tupl
     return "\n".join(lines) + "\n", names, ports
 
 
+def structure_key(plan: Plan, inline: bool | None = None) -> str:
+    """Digest of the loop :func:`compile_plan` compiles for ``plan``: plans with the same key
+    share one compiled loop (they differ only in parameter values and vector widths)."""
+    import hashlib
+
+    source = generate(plan, default_inline() if inline is None else inline)[0]
+    return hashlib.sha256(source.encode()).hexdigest()[:16]
+
+
 def compile_plan(
     plan: Plan, *, debug: bool = False, cache: bool = True, inline: bool | None = None
 ) -> CompiledGraph:

@@ -36,3 +36,10 @@ class Graph(Diagram):
         same results (:func:`~freqsep.graphs.compiler.compile_plan`).
         """
         return Simulation(self, debug=debug, cache=cache, chunk=chunk, inline=inline)
+
+    def structure_key(self, inline: bool | None = None) -> str:
+        """Digest of the compiled loop this graph needs: graphs with equal keys compile once
+        (:func:`~freqsep.graphs.compiler.structure_key`)."""
+        from .compiler import structure_key
+
+        return structure_key(validate(self), inline)

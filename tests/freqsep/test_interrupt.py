@@ -42,8 +42,11 @@ def _env(cache: Path) -> dict[str, str]:
 
 @pytest.fixture(scope="module")
 def warm_cache(tmp_path_factory) -> Path:
-    """A cache filled by one short run, so that the interrupted runs do not compile."""
-    cache = tmp_path_factory.mktemp("cache")
+    """The suite's cache folder, warmed by one short run, so that the interrupted runs do not
+    compile (the built-in graph is usually there already: other tests run it)."""
+    from freqsep.graphs.cache import cache_root
+
+    cache = cache_root()
     out = tmp_path_factory.mktemp("warm")
     done = subprocess.run(
         [sys.executable, "-m", "freqsep", "run", "--samples", "20000", "--no-figures"]
