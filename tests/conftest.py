@@ -4,10 +4,10 @@
 separately compiled function, cached on disk once per signature and shared by every graph
 structure the suite builds. A new FREQ_SEPA structure then compiles in 15-30 s instead of
 40-90 s, for a loop about 2x slower; the results are the same bit for bit, which
-``tests/system/test_inline_modes.py`` checks on the built-in run. The tests that must see
-the inlined loop, the product's default, request the ``inlined`` fixture (the built-in run,
-that equality test, the graph-engine tests). Set ``FREQSEP_INLINE`` yourself to override.
-Subprocesses (the CLI tests) inherit the setting.
+``tests/system/test_inline_modes.py`` checks on a two-region built-in run. The tests that
+must see the inlined loop, the product's default, request the ``inlined`` fixture (that
+equality test sets the variable itself; the graph-engine tests). Set ``FREQSEP_INLINE``
+yourself to override. Subprocesses (the CLI tests) inherit the setting.
 """
 
 from __future__ import annotations

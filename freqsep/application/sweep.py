@@ -59,6 +59,8 @@ BUILTIN = "builtin"
 SWEEP_KEYS = ("base", "figures", "set", "grid", "zip")
 ROWS = "rows.jsonl"
 OK, FAILED = "ok", "failed"
+CONNECT_SECONDS = 15
+"""How long to try reaching a ``--scheduler`` before giving up."""
 
 
 class SweepError(ConfigError):
@@ -310,9 +312,14 @@ def run_sweep(
     in ``out/rows.jsonl`` and run only the others; without it, ``out`` must not hold an
     earlier sweep's rows.
     """
+    from importlib.metadata import PackageNotFoundError, version
+
     from dask.distributed import Client, LocalCluster, as_completed
 
-    from .. import __version__
+    try:
+        __version__ = version("freqsep")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        __version__ = "unknown"
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -352,7 +359,14 @@ def run_sweep(
             )
             client = Client(cluster)
         else:
-            client = Client(scheduler)
+            try:
+                client = Client(scheduler, timeout=CONNECT_SECONDS)
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise SweepError(
+                    f"--scheduler {scheduler}: cannot reach a Dask scheduler there ({exc}); "
+                    "give its address as tcp://host:port, or leave --scheduler out for a "
+                    "local cluster"
+                ) from None
         try:
             futures: dict[Any, Point] = {}
 

@@ -195,3 +195,11 @@ def test_a_failing_point_is_recorded_and_the_sweep_goes_on(tmp_path):
     assert row["status"] == "failed"
     assert "vibration" in row["error"], row["error"]
     assert not (tmp_path / "runs" / "x" / "metrics.json").exists()
+
+
+def test_an_unreachable_scheduler_is_one_error_line(sweep_file, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(sw, "CONNECT_SECONDS", 1)
+    argv = ["sweep", str(sweep_file), "--out", str(tmp_path / "o")]
+    assert main([*argv, "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot reach a Dask scheduler" in err and "Traceback" not in err, err

@@ -5,7 +5,7 @@ import subprocess
 import sys
 
 
-def test_builtin_run_writes_metrics_and_figures(tmp_path, inlined):
+def test_builtin_run_writes_metrics_and_figures(tmp_path):
     out = tmp_path / "run"
     proc = subprocess.run(
         [sys.executable, "-m", "freqsep", "run", "--out", str(out), "--quiet"],

@@ -1,10 +1,10 @@
 """Inlined and called kernels give the same run, bit for bit (graphs.compiler.compile_plan).
 
-The built-in FREQ_SEPA run (every block family of the product graph: bank, identifiers,
-filtered references, supervised FxRLS controllers, scheduler, automatic excitation) is run
-once with ``inline=True`` and once with ``inline=False``, into the third region (a
-micro-actuator region: its events in the built-in run are 740,000 and 980,000), so every
-block has identified, controlled or excited.
+The built-in FREQ_SEPA run in two regions, one per actuator (every block family of the product
+graph: bank, identifiers, filtered references, supervised FxRLS controllers, the tracking
+scheduler, automatic excitation per actuator; half the built-in run's blocks, so half its
+inlined compile), is run once with ``inline=True`` and once with ``inline=False``, into the
+second region's control, so every block has identified, controlled or excited.
 """
 
 from __future__ import annotations
@@ -12,15 +12,17 @@ from __future__ import annotations
 import numpy as np
 
 import freqsep
+from freqsep.application.config import default_config
 from freqsep.graphs import compiler
 
 SAMPLES = 800_000
+TWO_REGIONS = {"regions.count": 2, "regions.actuator": ["vcm", "ma"], "samples": SAMPLES}
 
 
 def _run(monkeypatch, inline: str):
     monkeypatch.setenv(compiler.INLINE_ENV, inline)
     assert compiler.default_inline() is (inline == "1")
-    res = freqsep.run(None, samples=SAMPLES, save_signals=True)
+    res = freqsep.run(default_config(TWO_REGIONS), save_signals=True)
     return res, {k: np.array(res.signals[k]) for k in ("e", "u_vcm", "u_ma")}
 
 
@@ -33,3 +35,4 @@ def test_inlined_and_called_kernels_give_the_same_run(monkeypatch):
     a, b = res_in.metrics, res_call.metrics
     assert a["attenuation_db"] == b["attenuation_db"]
     assert a["schedule"] == b["schedule"]
+    assert a["schedule"]["events"][1][0] > 0  # the second region identified and controlled
