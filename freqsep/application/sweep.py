@@ -540,11 +540,16 @@ def aggregate_figure(rows: list[dict[str, Any]], sweep: Sweep, path: Path) -> No
     ax1.set_xticks(range(len(groups)), groups)
     ax1.set_xlabel(group_key or "")
     ax1.set_ylabel("total PES attenuation [dB]")
-    ax1.axhline(0.0, color="k", lw=0.6)
+    values = [r.get("attenuation_db.total") for r in ok] + [
+        r.get("bounds_db.structure") for r in ok
+    ]
+    values = [v for v in values if isinstance(v, (int, float)) and math.isfinite(v)]
+    lo, hi = (min(values), max(values)) if values else (0.0, 1.0)
+    if lo < 0.0 < hi:
+        ax1.axhline(0.0, color="k", lw=0.6)
     ax1.grid(alpha=0.3)
-    lo = min([0.0] + [r.get("bounds_db.structure") or 0.0 for r in ok])
-    hi = max([1.0] + [r.get("bounds_db.structure") or 0.0 for r in ok])
-    ax2.plot([lo, hi], [lo, hi], "k--", lw=0.8, label="= bound")
+    pad = 0.05 * (hi - lo or 1.0)
+    ax2.plot([lo - pad, hi + pad], [lo - pad, hi + pad], "k--", lw=0.8, label="= bound")
     ax2.set_xlabel("structure bound [dB]")
     ax2.set_ylabel("total PES attenuation [dB]")
     ax2.grid(alpha=0.3)
