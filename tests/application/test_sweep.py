@@ -4,6 +4,8 @@ processes."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import signal
@@ -42,6 +44,22 @@ def cluster():
     ) as c:
         assert c.scheduler_address.startswith("tcp://127.0.0.1:")
         yield c
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(cluster, tmp_path_factory):
+    """``freqsep sweep SWEEP --scheduler <loopback>`` run once for the module: (sweep file,
+    output folder, exit status, what it printed)."""
+    folder = tmp_path_factory.mktemp("sweep")
+    path = folder / "small.toml"
+    path.write_text(SWEEP)
+    out = folder / "out"
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        code = main(
+            ["sweep", str(path), "--out", str(out), "--scheduler", cluster.scheduler_address]
+        )
+    return path, out, code, printed.getvalue()
 
 
 @pytest.fixture
@@ -93,11 +111,10 @@ def test_a_wrong_sweep_file_is_named_before_anything_runs(tmp_path, capsys, text
     assert not (tmp_path / "o" / "rows.jsonl").exists()
 
 
-def test_sweep_on_a_loopback_scheduler_equals_plain_runs(cluster, sweep_file, tmp_path, capsys):
-    out = tmp_path / "out"
+def test_sweep_on_a_loopback_scheduler_equals_plain_runs(cluster, uninterrupted, tmp_path, capsys):
+    sweep_file, out, code, said = uninterrupted
     argv = ["sweep", str(sweep_file), "--out", str(out), "--scheduler", cluster.scheduler_address]
-    assert main(argv) == 0
-    said = capsys.readouterr().out
+    assert code == 0
     assert f"{POINTS} points: {POINTS} ok, 0 failed" in said
     table = next(out.glob("results.*"))
     rows = sw.read_table(table)
@@ -161,7 +178,7 @@ def test_a_killed_worker_loses_and_duplicates_no_point(cluster, sweep_file, tmp_
 
 
 def test_an_interrupted_sweep_resumes_without_rerunning_finished_points(
-    cluster, sweep_file, tmp_path
+    cluster, sweep_file, uninterrupted, tmp_path
 ):
     out = tmp_path / "out"
     sweep = sw.load_sweep(sweep_file)
@@ -179,8 +196,8 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_points(
     assert (res.ran, res.skipped) == (POINTS - 2, 2)
     for i, stamp in stamps.items():  # not run again
         assert (out / "runs" / i / "metrics.json").stat().st_mtime_ns == stamp
-    whole = sw.run_sweep(sweep, tmp_path / "whole", scheduler=cluster.scheduler_address)
-    assert _stable(sw.read_table(res.table)) == _stable(sw.read_table(whole.table))
+    whole = next(uninterrupted[1].glob("results.*"))
+    assert _stable(sw.read_table(res.table)) == _stable(sw.read_table(whole))
 
 
 def test_progress_line_counts_and_time_left():
