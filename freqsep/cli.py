@@ -357,12 +357,12 @@ def cmd_drive(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .application.sweep import load_sweep, progress_line, run_sweep
+    from .application.sweep import default_workers, load_sweep, progress_line, run_sweep
 
     sweep = load_sweep(args.sweep)
     out = Path(args.out or Path("runs") / f"sweep-{Path(args.sweep).stem}")
     _check_writable(out)
-    where = args.scheduler or f"a local Dask cluster of {args.workers or os.cpu_count()} workers"
+    where = args.scheduler or f"a local Dask cluster of {args.workers or default_workers()} workers"
     print(
         f"freqsep sweep: {len(sweep.points)} points ({', '.join(sweep.varied) or 'no keys'}) "
         f"on {where}",

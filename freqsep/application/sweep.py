@@ -354,7 +354,7 @@ def run_sweep(
     if todo:
         cluster = None
         if scheduler is None:
-            n = workers or os.cpu_count() or 1
+            n = workers or default_workers()
             cluster = LocalCluster(
                 n_workers=n,
                 threads_per_worker=1,
@@ -439,6 +439,14 @@ def run_sweep(
         wall_seconds=time.perf_counter() - t0,
         compile_share=compile_s / task_s if task_s > 0 else 0.0,
     )
+
+
+def default_workers() -> int:
+    """Local workers when none are asked for: the cores this process may use (CPU affinity
+    and a cgroup quota, ``dask.system.CPU_COUNT``)."""
+    from dask.system import CPU_COUNT
+
+    return max(1, CPU_COUNT)
 
 
 def _running(client, total: int, counts: Mapping[str, int]) -> int:
