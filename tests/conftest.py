@@ -32,20 +32,3 @@ def pytest_xdist_auto_num_workers(config) -> int:
     from dask.system import CPU_COUNT
 
     return max(1, min(CPU_COUNT, 4))
-
-
-HEAVY_FIRST = ("tests/system/", "tests/application/test_sweep.py", "tests/freqsep/")
-"""Test files that compile or run whole FREQ_SEPA runs (tens of seconds each), heaviest first."""
-
-
-def pytest_collection_modifyitems(session, config, items) -> None:
-    """Heavy files first (in :data:`HEAVY_FIRST`'s order), each file's tests in their order:
-    with one test file per process at a time (``--dist loadfile``), the long files start at
-    once and the many short ones fill the end, instead of one long file running alone there."""
-    root = str(config.rootpath)
-
-    def rank(item) -> int:
-        rel = str(item.path)[len(root) + 1 :].replace("\\", "/")
-        return next((i for i, p in enumerate(HEAVY_FIRST) if rel.startswith(p)), len(HEAVY_FIRST))
-
-    items.sort(key=rank)

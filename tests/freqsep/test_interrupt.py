@@ -19,13 +19,13 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-SAMPLES = 3_000_000
+SAMPLES = 1_500_000
 
 # phase -> (regex on stderr that shows the run is in that phase, metrics.json may exist then)
 PHASES = {
     # the header line comes just before the signals, graph build and compile (or cache load)
     "start": (r"(?m)^freqsep run: ", False),
-    # the progress bar: "[###   ]    262,144/3,000,000 samples  1.00 M/s"
+    # the progress bar: "[###   ]    262,144/1,500,000 samples  1.00 M/s"
     "signals": (r"preparing the signals", False),
     "compile": (r"compiling the graph", False),
     "simulation": (r"/[\d,]+ samples", False),
