@@ -138,6 +138,7 @@ def _load(args: argparse.Namespace):
 
 def cmd_run(args: argparse.Namespace) -> int:
     from .application.experiment import METRICS_SCHEMA, run_experiment
+    from .application.files import write_atomic
     from .application.notes import NOTES_SCHEMA, strict_metrics
 
     cfg = _load(args)
@@ -167,9 +168,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     figures = [] if args.no_figures else _save_figures(res, out)
     res.metrics["figure_seconds"] = time.perf_counter() - t0
     m = strict_metrics(res.metrics)
-    _write_atomic(out / "metrics.json", json.dumps(m, indent=2, allow_nan=False) + "\n")
+    write_atomic(out / "metrics.json", json.dumps(m, indent=2, allow_nan=False) + "\n")
     schema = {**METRICS_SCHEMA, "notes": METRICS_SCHEMA.get("notes", NOTES_SCHEMA)}
-    _write_atomic(out / "metrics_schema.json", json.dumps(schema, indent=2) + "\n")
+    write_atomic(out / "metrics_schema.json", json.dumps(schema, indent=2) + "\n")
     _summary(m, spec)
     extra_files = [f"{len(figures)} figures"] if figures else []
     if args.save_signals and (out / "signals.npz").exists():
@@ -286,6 +287,7 @@ def cmd_config(args: argparse.Namespace) -> int:
 
 
 def cmd_drive(args: argparse.Namespace) -> int:
+    from .application.files import write_atomic
     from .library import drives
     from .library.drives.report import benchmark_case_table, loop_report, plot_drive
 
@@ -319,7 +321,7 @@ def cmd_drive(args: argparse.Namespace) -> int:
     benchmark = name == "benchmark" or name.startswith("benchmark:")
     if benchmark:  # what the benchmark's users compare: 3-sigma and margins of all nine cases
         report["cases"] = benchmark_case_table(three_sigma=True)
-    _write_atomic(out / "drive.json", json.dumps(report, indent=2, default=float) + "\n")
+    write_atomic(out / "drive.json", json.dumps(report, indent=2, default=float) + "\n")
     rows = [
         ("drive", f"{report['name']} at {report['fs_Hz']:g} Hz"),
         ("actuators", ", ".join(report["actuators"])),
@@ -507,25 +509,6 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--no-peers", action="store_true", help="skip bdsim/PathSim/python-control")
     b.set_defaults(func=cmd_bench)
     return p
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a new file beside it and a rename: ``path`` is never
-    partial (an interrupted run leaves the previous file or none)."""
-    import secrets
-
-    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 def _report(exc: BaseException) -> int:

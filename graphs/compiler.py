@@ -105,6 +105,10 @@ def generate(plan: Plan, inline: bool = True) -> tuple[str, list[str], list[tupl
             imports[key] = f"K{len(imports)}"
         return imports[key]
 
+    def callee(fn, call: bool) -> str:
+        """The name the loop calls ``fn`` by: its separately compiled twin when ``call``."""
+        return ref(fn, ".called" if call and hasattr(fn, "called") else "")
+
     var: dict[tuple[str, str], str] = {}
     ports: list[tuple[str, str]] = []
     widths: dict[str, int] = {}
@@ -132,8 +136,7 @@ def generate(plan: Plan, inline: bool = True) -> tuple[str, list[str], list[tupl
         i = bidx[n]
         args = ", ".join([f"k, P{i}, S{i}"] + inputs_of(n, True))
         outs = [var[(n, p.name)] for p in b.outputs]
-        fn = b.output_kernel
-        kern = ref(fn, "" if inline or not hasattr(fn, "called") else ".called")
+        kern = callee(b.output_kernel, not inline)
         lines = []
         if b.packed_outputs:
             lines.append(f"pk{i}, = {kern}({args})")
@@ -162,8 +165,8 @@ def generate(plan: Plan, inline: bool = True) -> tuple[str, list[str], list[tupl
         i = bidx[n]
         args = ", ".join([f"k, P{i}, S{i}"] + inputs_of(n, False))
         fn = blocks[n].update_kernel
-        big = not inline or len(getattr(fn, "py_func", fn).__code__.co_code) >= CALL_ABOVE
-        upd_lines.append(f"{ref(fn, '.called' if big and hasattr(fn, 'called') else '')}({args})")
+        big = len(getattr(fn, "py_func", fn).__code__.co_code) >= CALL_ABOVE
+        upd_lines.append(f"{callee(fn, big or not inline)}({args})")
 
     # One cheap test per sample: the sum of the outputs times 0.0 is NaN if any output is NaN or
     # Inf. A sum of large finite values can also overflow; the locating pass then finds no
@@ -230,9 +233,9 @@ def compile_plan(
     at Numba IR level (the fastest loop; every new graph structure compiles all its kernels
     again: 80-95 s cold for the built-in FREQ_SEPA graph on the 2-core machine). ``False``
     calls each kernel as its own compiled function, compiled once per signature and cached
-    on disk across graphs: a new structure then compiles in seconds once its kernels are
-    cached, but the loop is about 2x slower. The results are the same, bit for bit
-    (``tests/graphs/test_inline_modes.py``).
+    on disk across graphs: a new structure then compiles in 15-41 s once its kernels are
+    cached (33 s for the built-in graph from an empty cache), but the loop is about 2x
+    slower. The results are the same, bit for bit (``tests/system/test_inline_modes.py``).
     """
     if inline is None:
         inline = default_inline()

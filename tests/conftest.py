@@ -2,8 +2,8 @@
 
 ``FREQSEP_INLINE=0`` (see :func:`freqsep.graphs.compiler.compile_plan`) makes every kernel a
 separately compiled function, cached on disk once per signature and shared by every graph
-structure the suite builds. A new FREQ_SEPA structure then compiles in 15-30 s instead of
-40-90 s, for a loop about 2x slower; the results are the same bit for bit, which
+structure the suite builds. A new FREQ_SEPA structure then compiles in 15-41 s instead of
+60-95 s, for a loop about 2x slower; the results are the same bit for bit, which
 ``tests/system/test_inline_modes.py`` checks on a two-region built-in run. The tests that
 must see the inlined loop, the product's default, request the ``inlined`` fixture (that
 equality test sets the variable itself; the graph-engine tests). Set ``FREQSEP_INLINE``

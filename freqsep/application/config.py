@@ -206,19 +206,25 @@ class RunConfig:
 def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) -> RunConfig:
     """Read a TOML file into a :class:`RunConfig`; errors name the file and the key."""
     path = Path(path)
+    table = read_toml(path, "configuration file")[1]
+    return from_table(table, base=path.parent, source=str(path), overrides=overrides)
+
+
+def read_toml(path: Path, what: str) -> tuple[str, dict]:
+    """The text and the table of the TOML file ``path`` (a ``what``: "configuration file", "sweep
+    file"); every failure is a :class:`ConfigError` naming the file."""
     if path.is_dir():
-        raise ConfigError(f"{path}: is a folder, not a TOML configuration file")
+        raise ConfigError(f"{path}: is a folder, not a TOML {what}")
     try:
         text = path.read_text()
     except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the configuration ({exc.strerror})") from None
+        raise ConfigError(f"{path}: cannot read the {what} ({exc.strerror})") from None
     except UnicodeDecodeError:
-        raise ConfigError(f"{path}: not a text file (a TOML configuration is UTF-8 text)") from None
+        raise ConfigError(f"{path}: not a text file (a TOML {what} is UTF-8 text)") from None
     try:
-        table = tomllib.loads(text)
+        return text, tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-    return from_table(table, base=path.parent, source=str(path), overrides=overrides)
 
 
 BUILTIN = {

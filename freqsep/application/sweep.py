@@ -40,6 +40,7 @@ the same config, bit for bit.
 from __future__ import annotations
 
 import hashlib
+import io
 import itertools
 import json
 import logging
@@ -48,13 +49,13 @@ import os
 import socket
 import sys
 import time
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .config import ConfigError, default_config, load_config
+from .config import ConfigError, default_config, load_config, read_toml
+from .files import write_atomic
 
 BUILTIN = "builtin"
 SWEEP_KEYS = ("base", "figures", "set", "grid", "zip")
@@ -104,13 +105,9 @@ def load_sweep(path: str | Path) -> Sweep:
     """Read and check a sweep file; every point's config is checked before anything runs."""
     path = Path(path)
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise SweepError(f"{path}: cannot read the sweep file ({exc.strerror})") from None
-    try:
-        table = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"{path}: not valid TOML: {exc}") from None
+        text, table = read_toml(path, "sweep file")
+    except ConfigError as exc:
+        raise SweepError(str(exc)) from None
     unknown = sorted(set(table) - set(SWEEP_KEYS))
     if unknown:
         raise SweepError(
@@ -219,7 +216,7 @@ def run_point(base: str, keys: dict[str, Any], point_id: str, out: str, figures:
     from .notes import strict_metrics
 
     t0 = time.perf_counter()
-    row: dict[str, Any] = {"point": point_id, **{f"key.{k}": _cell(v) for k, v in keys.items()}}
+    row = point_cells(point_id, keys)
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     folder = Path(out) / "runs" / point_id
     try:
@@ -232,13 +229,18 @@ def run_point(base: str, keys: dict[str, Any], point_id: str, out: str, figures:
             save_all(res, folder)
         m = strict_metrics(res.metrics)
         folder.mkdir(parents=True, exist_ok=True)
-        _write_atomic(folder / "metrics.json", json.dumps(m, indent=2, allow_nan=False) + "\n")
+        write_atomic(folder / "metrics.json", json.dumps(m, indent=2, allow_nan=False) + "\n")
         row.update(flatten_metrics(m))
         row["status"], row["error"] = OK, ""
     except Exception as exc:  # noqa: BLE001 - a failed point is recorded, the sweep goes on
         row["status"], row["error"] = FAILED, f"{type(exc).__name__}: {exc}"
     row["wall_seconds"] = time.perf_counter() - t0
     return row
+
+
+def point_cells(point_id: str, keys: Mapping[str, Any]) -> dict[str, Any]:
+    """The start of a point's row: its id and its keys (``key.<name>``)."""
+    return {"point": point_id, **{f"key.{k}": _cell(v) for k, v in keys.items()}}
 
 
 def _cell(value: Any) -> Any:
@@ -257,12 +259,6 @@ def flatten_metrics(metrics: Mapping[str, Any], prefix: str = "") -> dict[str, A
         elif v is None or isinstance(v, (int, float, str, bool)):
             out[name] = v
     return out
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 # -- the driver ----------------------------------------------------------------------------
@@ -333,7 +329,7 @@ def run_sweep(
     ids = {p.id for p in sweep.points}
     kept = {i: r for i, r in done.items() if i in ids and r.get("status") == OK}
     todo = [p for p in sweep.points if p.id not in kept]
-    _write_atomic(
+    write_atomic(
         out / "sweep.json",
         json.dumps(
             {
@@ -409,7 +405,7 @@ def run_sweep(
                     try:
                         row = fut.result()
                     except Exception as exc:  # noqa: BLE001 - a lost task (workers died)
-                        row = {"point": p.id, **{f"key.{k}": _cell(v) for k, v in p.keys.items()}}
+                        row = point_cells(p.id, {**sweep.fixed, **p.keys})
                         row.update(status=FAILED, error=f"{type(exc).__name__}: {exc}")
                     rows[p.id] = row
                     log.write(json.dumps(row, allow_nan=False, default=str) + "\n")
@@ -487,16 +483,16 @@ def write_table(rows: list[dict[str, Any]], out: Path) -> Path:
     except ImportError:
         import csv
 
-        path, tmp = out / "results.csv", out / ".results.csv.tmp"
-        with tmp.open("w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(columns))
-            writer.writeheader()
-            writer.writerows(rows)  # floats as repr: they read back exactly
+        path, text = out / "results.csv", io.StringIO()
+        writer = csv.DictWriter(text, fieldnames=list(columns))
+        writer.writeheader()
+        writer.writerows(rows)  # floats as repr: they read back exactly
+        write_atomic(path, text.getvalue())
     else:
-        path, tmp = out / "results.parquet", out / ".results.parquet.tmp"
+        path, buffer = out / "results.parquet", pa.BufferOutputStream()
         full = [{c: r.get(c) for c in columns} for r in rows]
-        pq.write_table(pa.Table.from_pylist(full), tmp)
-    os.replace(tmp, path)
+        pq.write_table(pa.Table.from_pylist(full), buffer)
+        write_atomic(path, buffer.getvalue().to_pybytes())
     return path
 
 
