@@ -32,3 +32,28 @@ def pytest_xdist_auto_num_workers(config) -> int:
     from dask.system import CPU_COUNT
 
     return max(1, min(CPU_COUNT, 4))
+
+
+def pytest_configure(config) -> None:
+    config.addinivalue_line(
+        "markers",
+        "alone: a timing test; no other test of the suite runs while it does (one exclusive "
+        "lock against the shared lock every other test holds, across the test processes)",
+    )
+
+
+@pytest.fixture(autouse=True)
+def _alone_or_shared(request, tmp_path_factory):
+    """Tests marked ``alone`` hold an exclusive ``flock``, every other test a shared one, on a
+    file all test processes of this run see: with the suite on several processes, a timing
+    test (Ctrl-C within a second) does not share the CPU with a compiling neighbour."""
+    import fcntl
+
+    path = tmp_path_factory.getbasetemp().parent / "freqsep-alone.lock"
+    mode = fcntl.LOCK_EX if request.node.get_closest_marker("alone") else fcntl.LOCK_SH
+    with open(path, "a") as f:
+        fcntl.flock(f, mode)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)

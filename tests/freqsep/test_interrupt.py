@@ -109,6 +109,7 @@ def _interrupt_at(marker: str, cache: Path, out: Path, wait: float = 120.0):
     return proc.returncode, elapsed, err.decode(errors="replace")
 
 
+@pytest.mark.alone
 @pytest.mark.parametrize("phase", list(PHASES))
 def test_sigint_stops_the_run_within_a_second(phase, warm_cache, tmp_path):
     marker, metrics_may_exist = PHASES[phase]
