@@ -359,15 +359,22 @@ def cmd_drive(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .application.sweep import default_workers, load_sweep, progress_line, run_sweep
+    from .application.sweep import (
+        default_workers,
+        load_sweep,
+        progress_line,
+        run_sweep,
+        sweep_inline,
+    )
 
     sweep = load_sweep(args.sweep)
     out = Path(args.out or Path("runs") / f"sweep-{Path(args.sweep).stem}")
     _check_writable(out)
     where = args.scheduler or f"a local Dask cluster of {args.workers or default_workers()} workers"
+    inline = sweep_inline(True if args.inline else None)
     print(
         f"freqsep sweep: {len(sweep.points)} points ({', '.join(sweep.varied) or 'no keys'}) "
-        f"on {where}",
+        f"on {where}, kernels {'inlined' if inline else 'called'}",
         file=sys.stderr,
     )
 
@@ -381,6 +388,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         workers=args.workers,
         resume=args.resume,
+        inline=inline,
         progress=show,
     )
     if res.ran and not args.quiet:
@@ -502,6 +510,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers", type=_whole_arg(1), metavar="N", help="local workers (default: cores)"
     )
     w.add_argument("--resume", action="store_true", help="run only the points not yet done")
+    w.add_argument(
+        "--inline",
+        action="store_true",
+        help="compile with the kernels inlined: a loop about 2x faster, but each new structure "
+        "compiles in 60-110 s instead of 15-41 s; pays from about 4e7 samples per structure "
+        "(default: kernels called, or FREQSEP_INLINE if set)",
+    )
     w.add_argument("--quiet", action="store_true", help="no progress line")
     w.set_defaults(func=cmd_sweep)
     b = sub.add_parser("bench", help="time graphs against hand-fused Numba kernels")

@@ -150,8 +150,12 @@ def run_experiment(
     on_phase: Any = None,
     chunk: int = CHUNK,
     save_signals: str | Path | None = None,
+    inline: bool | None = None,
 ) -> ExperimentResult:
     """Simulate ``config`` and (by default) evaluate it against the true models.
+
+    ``inline``: the graph's compile mode (:func:`freqsep.graphs.compiler.compile_plan`;
+    ``None``: its default, ``FREQSEP_INLINE``).
 
     ``save_signals``: path of a ``signals.npz`` to write (see :data:`SAVED_SIGNALS`), chunk
     by chunk, so memory stays flat; ``None`` (default) saves nothing.
@@ -174,7 +178,7 @@ def run_experiment(
     phase("compile")
     t0 = time.perf_counter()
     built = frequency_separation(spec)
-    sim = built.graph.compile()
+    sim = built.graph.compile(inline=inline)
     sim.run(0)  # compile (or load from the cache) outside the timed run
     timings["compile"] = time.perf_counter() - t0
 

@@ -35,6 +35,14 @@ Results go to ``DIR``:
 
 A point's result does not depend on the worker or the order: it equals ``freqsep run`` of
 the same config, bit for bit.
+
+Kernels are *called* by default (:func:`freqsep.graphs.compiler.compile_plan` with
+``inline=False``): each kernel is compiled once and cached on disk for every structure, so a
+sweep's first structure compiles in 30-37 s and each further one in 15-41 s, against
+60-110 s inlined, for a loop about 2x slower (the results are the same bit for bit). With
+``inline=True`` (``--inline``, or ``FREQSEP_INLINE=1`` in the environment) the loop is the
+fastest; that pays once a structure's points run more than about 4e7 samples in all
+(some 20 points of the built-in 2e6), or when the inlined loop is already cached.
 """
 
 from __future__ import annotations
@@ -186,7 +194,17 @@ def point_config(base: str, keys: Mapping[str, Any]):
     return default_config(keys) if base == BUILTIN else load_config(base, keys)
 
 
-def structures(sweep: Sweep) -> dict[str, str]:
+def sweep_inline(inline: bool | None = None) -> bool:
+    """The compile mode of a sweep's points: ``inline``, else ``FREQSEP_INLINE`` if it is set,
+    else ``False`` (kernels called, see the module)."""
+    from ..graphs.compiler import INLINE_ENV, default_inline
+
+    if inline is not None:
+        return inline
+    return default_inline() if os.environ.get(INLINE_ENV) else False
+
+
+def structures(sweep: Sweep, inline: bool = False) -> dict[str, str]:
     """Point id -> the key of its compiled loop (:meth:`freqsep.graphs.Graph.structure_key`).
 
     Points that differ only in their seed share their structure: it is computed once."""
@@ -199,7 +217,7 @@ def structures(sweep: Sweep) -> dict[str, str]:
         seedless = json.dumps({k: v for k, v in keys.items() if k != "seed"}, default=str)
         if seedless not in known:
             spec = point_config(sweep.base, keys).spec
-            known[seedless] = frequency_separation(spec).graph.structure_key()
+            known[seedless] = frequency_separation(spec).graph.structure_key(inline)
         out[p.id] = known[seedless]
     return out
 
@@ -207,8 +225,16 @@ def structures(sweep: Sweep) -> dict[str, str]:
 # -- the task (runs on a worker) ---------------------------------------------------------
 
 
-def run_point(base: str, keys: dict[str, Any], point_id: str, out: str, figures: bool) -> dict:
-    """Run one point; write ``out/runs/<id>/metrics.json``; return its table row.
+def run_point(
+    base: str,
+    keys: dict[str, Any],
+    point_id: str,
+    out: str,
+    figures: bool,
+    inline: bool = False,
+) -> dict:
+    """Run one point (kernels inlined or called, see the module); write
+    ``out/runs/<id>/metrics.json``; return its table row.
 
     Never raises for a failing run: the row has ``status = "failed"`` and the ``error``.
     """
@@ -221,7 +247,7 @@ def run_point(base: str, keys: dict[str, Any], point_id: str, out: str, figures:
     folder = Path(out) / "runs" / point_id
     try:
         cfg = point_config(base, keys)
-        res = run_experiment(cfg)
+        res = run_experiment(cfg, inline=inline)
         if figures:
             from .plots import save_all
 
@@ -299,6 +325,7 @@ def run_sweep(
     scheduler: str | None = None,
     workers: int | None = None,
     resume: bool = False,
+    inline: bool | None = None,
     progress: Callable[[dict[str, int], float], None] | None = None,
 ) -> SweepResult:
     """Run ``sweep``'s points on Dask; write the results to ``out`` (see the module).
@@ -307,7 +334,7 @@ def run_sweep(
     starts a :class:`dask.distributed.LocalCluster` of ``workers`` processes (default: the
     machine's cores), one thread each. ``resume``: keep the points already finished ``ok``
     in ``out/rows.jsonl`` and run only the others; without it, ``out`` must not hold an
-    earlier sweep's rows.
+    earlier sweep's rows. ``inline``: the compile mode (:func:`sweep_inline`).
     """
     from importlib.metadata import PackageNotFoundError, version
 
@@ -318,6 +345,7 @@ def run_sweep(
     except PackageNotFoundError:  # run from a source tree that was never installed
         __version__ = "unknown"
 
+    inline = sweep_inline(inline)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     done = finished_rows(out)
@@ -337,6 +365,7 @@ def run_sweep(
                 "sweep_text": sweep.text,
                 "base": sweep.base,
                 "freqsep_version": __version__,
+                "kernels": "inlined" if inline else "called",
                 "points": [{"id": p.id, "keys": p.keys} for p in sweep.points],
             },
             indent=2,
@@ -380,6 +409,7 @@ def run_sweep(
                         p.id,
                         str(out.resolve()),
                         sweep.figures,
+                        inline,
                         key=f"freqsep-point-{p.id}",
                         pure=False,
                     )
@@ -390,7 +420,7 @@ def run_sweep(
 
             # one point per compiled structure first; the others once it is done, so that
             # they load the structure from the cache instead of all compiling it at once
-            kind = structures(sweep)
+            kind = structures(sweep, inline)
             waiting: dict[str, list[Point]] = {}
             for p in todo:
                 waiting.setdefault(kind[p.id], []).append(p)

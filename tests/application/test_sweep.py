@@ -142,6 +142,7 @@ def test_sweep_on_a_loopback_scheduler_equals_plain_runs(cluster, uninterrupted,
     assert (out / "attenuation.png").stat().st_size > 10_000
     record = json.loads((out / "sweep.json").read_text())
     assert record["sweep_text"] == SWEEP and record["freqsep_version"] == freqsep.__version__
+    assert record["kernels"] == "called"  # FREQSEP_INLINE=0 in the suite (tests/conftest.py)
     # a second sweep into the same folder without --resume is refused, and runs nothing
     assert main(argv) == 2
     assert "give --resume" in capsys.readouterr().err
@@ -198,6 +199,29 @@ def test_an_interrupted_sweep_resumes_without_rerunning_finished_points(
         assert (out / "runs" / i / "metrics.json").stat().st_mtime_ns == stamp
     whole = next(uninterrupted[1].glob("results.*"))
     assert _stable(sw.read_table(res.table)) == _stable(sw.read_table(whole))
+
+
+def test_kernels_are_called_unless_inlining_is_asked_for(monkeypatch, tmp_path, sweep_file):
+    from freqsep.application import experiment
+    from freqsep.graphs.compiler import INLINE_ENV
+
+    monkeypatch.delenv(INLINE_ENV, raising=False)
+    assert sw.sweep_inline() is False and sw.sweep_inline(True) is True
+    monkeypatch.setenv(INLINE_ENV, "1")
+    assert sw.sweep_inline() is True and sw.sweep_inline(False) is False
+    monkeypatch.setenv(INLINE_ENV, "0")
+    assert sw.sweep_inline() is False
+    sweep = sw.load_sweep(sweep_file)
+    called, inlined = sw.structures(sweep, False), sw.structures(sweep, True)
+    assert len(set(called.values())) == 1 and set(called.values()).isdisjoint(inlined.values())
+
+    def seen(cfg, **kw):  # what run_point hands the run
+        raise RuntimeError(f"inline={kw.get('inline')}")
+
+    monkeypatch.setattr(experiment, "run_experiment", seen)
+    for inline in (False, True):
+        row = sw.run_point(sw.BUILTIN, {"seed": 0}, "p", str(tmp_path), False, inline)
+        assert row["status"] == sw.FAILED and row["error"] == f"RuntimeError: inline={inline}"
 
 
 def test_progress_line_counts_and_time_left():
