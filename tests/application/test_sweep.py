@@ -224,6 +224,32 @@ def test_kernels_are_called_unless_inlining_is_asked_for(monkeypatch, tmp_path, 
         assert row["status"] == sw.FAILED and row["error"] == f"RuntimeError: inline={inline}"
 
 
+ROWS_WITH_GAPS = [
+    {"point": "a", "key.seed": 0, "attenuation_db.total": 4.613524512345678, "status": "ok"},
+    {"point": "b", "key.seed": 1, "status": "failed", "error": 'ValueError: x, "y"\nz'},
+]
+
+
+def test_the_table_is_parquet_with_pyarrow_and_reads_back_exactly(tmp_path):
+    path = sw.write_table(ROWS_WITH_GAPS, tmp_path)
+    assert path.name == "results.parquet"
+    import pyarrow.parquet as pq
+
+    assert pq.read_table(path).num_rows == 2
+    back = sw.read_table(path)
+    assert back[0] == {**ROWS_WITH_GAPS[0], "error": None}
+    assert back[1] == {**ROWS_WITH_GAPS[1], "attenuation_db.total": None}
+
+
+def test_the_table_is_csv_without_a_parquet_engine_and_reads_back_exactly(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "pyarrow", None)  # `import pyarrow` raises ImportError
+    path = sw.write_table(ROWS_WITH_GAPS, tmp_path)
+    assert path.name == "results.csv" and not (tmp_path / "results.parquet").exists()
+    back = sw.read_table(path)
+    assert back[0] == {**ROWS_WITH_GAPS[0], "error": None}
+    assert back[1] == {**ROWS_WITH_GAPS[1], "attenuation_db.total": None}
+
+
 def test_progress_line_counts_and_time_left():
     line = sw.progress_line({"done": 3, "failed": 1, "running": 2, "total": 8}, 40.0)
     assert line == "4/8 points: 3 done, 1 failed, 2 running, 0 m 40 s left"
