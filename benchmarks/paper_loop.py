@@ -84,11 +84,17 @@ def paper_spec(cfg: hp.PaperLoopConfig, actuators, P, S_D) -> application.FreqSe
     )
 
 
-def bench_paper_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
+def _paper_case(n: int, models=None):
+    """What both loop benchmarks run: the models, their signals, the schedule and the spec
+    of Algorithm 1 (``acts, source, (a, d, w), cfg, spec``)."""
     acts, P, S, source = models or find_models()
-    a, d, w = paper_signals(P, S, n)
+    signals = paper_signals(P, S, n)
     cfg = hp.PaperLoopConfig(warmup=20_000, min_dwell=20_000, max_dwell=60_000, check_every=5_000)
-    spec = paper_spec(cfg, acts, P, S)
+    return acts, source, signals, cfg, paper_spec(cfg, acts, P, S)
+
+
+def bench_paper_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
+    acts, source, (a, d, w), cfg, spec = _paper_case(n, models)
     fg = application.frequency_separation(spec, a, d, excitation=w)
     t0 = time.perf_counter()
     sim = fg.graph.compile()
@@ -138,10 +144,7 @@ def bench_robust_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
     both as graphs on the same signals, timed interleaved in this process (medians)."""
     import dataclasses
 
-    acts, P, S, source = models or find_models()
-    a, d, w = paper_signals(P, S, n)
-    cfg = hp.PaperLoopConfig(warmup=20_000, min_dwell=20_000, max_dwell=60_000, check_every=5_000)
-    base = paper_spec(cfg, acts, P, S)
+    _, source, (a, d, w), _, base = _paper_case(n, models)
     robust = dataclasses.replace(
         base,
         regions=[dataclasses.replace(r, excitation="auto") for r in base.regions],

@@ -277,11 +277,10 @@ def run_experiment(
 
 def supervisor_report(sim, n_reg: int) -> dict[str, Any]:
     """The supervisors' reverts and the filtered references' rejected models, per region."""
-    names = Names
     per_region = []
     for i in range(n_reg):
-        ctrl = sim.state(names.controller(i))
-        xref = sim.state(names.reference(i))
+        ctrl = sim.state(Names.controller(i))
+        xref = sim.state(Names.reference(i))
         entry: dict[str, Any] = {"reverts": 0, "revert_samples": [], "switched_off": False}
         if "sup_events" in ctrl:
             log = ctrl["sup_log"]
