@@ -206,7 +206,7 @@ def _summary(m: dict[str, Any], spec) -> None:
             "time [s]",
             "  ".join(
                 f"{k} {m.get(f'{k}_seconds') or 0.0:.2f}"
-                for k in ("compile", "signal", "simulation", "evaluation", "figure")
+                for k in ("build", "compile", "signal", "simulation", "evaluation", "figure")
             ),
         ),
     ]

@@ -27,7 +27,8 @@ METRICS_SCHEMA = {
     "fs": "sample rate [Hz]",
     "samples": "samples simulated",
     "samples_per_second": "simulation throughput (samples / simulation_seconds)",
-    "compile_seconds": "graph build + kernel compilation (or cache load), alone",
+    "build_seconds": "building the graph (bank design, models as blocks), alone",
+    "compile_seconds": "kernel compilation (or loading it from the cache), alone",
     "signal_seconds": "generating the scenario's signals, alone",
     "simulation_seconds": "the compiled loop, alone",
     "evaluation_seconds": "streaming statistics, bounds and errors, alone",
@@ -168,7 +169,7 @@ def run_experiment(
     spec = config.spec
     n = int(spec.samples)
     phase = on_phase or (lambda name: None)
-    timings = dict.fromkeys(("compile", "signal", "simulation", "evaluation"), 0.0)
+    timings = dict.fromkeys(("build", "compile", "signal", "simulation", "evaluation"), 0.0)
     phase("signals")
     t0 = time.perf_counter()
     stream = signal_stream(spec.vibration, spec.P, spec.S_D, n, spec.fs, spec.seed)
@@ -178,6 +179,8 @@ def run_experiment(
     phase("compile")
     t0 = time.perf_counter()
     built = frequency_separation(spec)
+    timings["build"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
     sim = built.graph.compile(inline=inline)
     sim.run(0)  # compile (or load from the cache) outside the timed run
     timings["compile"] = time.perf_counter() - t0
