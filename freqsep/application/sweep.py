@@ -38,7 +38,7 @@ the same config, bit for bit.
 
 Kernels are *called* by default (:func:`freqsep.graphs.compiler.compile_plan` with
 ``inline=False``): each kernel is compiled once and cached on disk for every structure, so a
-sweep's first structure compiles in 30-37 s and each further one in 15-41 s, against
+sweep's first structure compiles in 30-41 s and each further one in 15-41 s, against
 60-110 s inlined, for a loop about 2x slower (the results are the same bit for bit). With
 ``inline=True`` (``--inline``, or ``FREQSEP_INLINE=1`` in the environment) the loop is the
 fastest; that pays once a structure's points run more than about 4e7 samples in all
