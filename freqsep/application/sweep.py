@@ -248,13 +248,12 @@ def run_point(
     try:
         cfg = point_config(base, keys)
         res = run_experiment(cfg, inline=inline)
+        folder.mkdir(parents=True, exist_ok=True)
         if figures:
             from .plots import save_all
 
-            folder.mkdir(parents=True, exist_ok=True)
             save_all(res, folder)
         m = strict_metrics(res.metrics)
-        folder.mkdir(parents=True, exist_ok=True)
         write_atomic(folder / "metrics.json", json.dumps(m, indent=2, allow_nan=False) + "\n")
         row.update(flatten_metrics(m))
         row["status"], row["error"] = OK, ""
