@@ -18,7 +18,11 @@ all (raised inside one of its C callbacks it can leave a broken function behind,
 segfault), the watchdog ends the process instead. SIGINT is ignored once the command is done, so
 one arriving while the process exits prints nothing. A compiled call that holds the GIL (a Numba
 kernel) is interrupted only when it returns. :meth:`Interrupts.stopped` prints
-``freqsep: interrupted`` once (after a newline if a progress bar is on the line) and returns 130.
+``freqsep: interrupted`` once (after a newline if a progress bar is on the line) and returns 130;
+run as the command, it ends the process there with status 130 once the standard streams are
+flushed: the command's own clean-up (files, a sweep's workers) has run as the interrupt unwound
+it, and the interpreter's teardown (0.2-0.4 s with Numba, SciPy and Dask loaded) would only
+delay the exit the user asked for.
 """
 
 from __future__ import annotations
@@ -92,12 +96,16 @@ class Interrupts:
             pass
 
     def stopped(self) -> int:
-        """Say ``freqsep: interrupted`` (once) and return the exit status 130."""
+        """Say ``freqsep: interrupted`` (once) and return the exit status 130; as the command,
+        end the process with it instead (see the module docstring)."""
         self._say()
-        try:
-            sys.stdout.flush()
-        except (OSError, ValueError):
-            pass
+        for stream in (sys.stdout, self.err.stream):
+            try:
+                stream.flush()
+            except (OSError, ValueError, AttributeError):
+                pass
+        if self.command and self._main_thread:
+            os._exit(STATUS)
         return STATUS
 
     # -- handlers ----------------------------------------------------------------------------

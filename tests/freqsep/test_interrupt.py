@@ -3,6 +3,9 @@
 Each case starts ``python -m freqsep run`` on the built-in drive, waits until the run has
 printed the marker of a phase on stderr, sends SIGINT and checks the exit. A phase is chosen by
 its marker: add a row to PHASES for each marker the run prints (e.g. a phase banner).
+
+The exit takes 0.02-0.12 s after the signal, also with both cores busy (measured 2026-12-17,
+two CPU-bound processes beside it), so the 1 s bound holds with the suite running alongside.
 """
 
 from __future__ import annotations
@@ -109,7 +112,6 @@ def _interrupt_at(marker: str, cache: Path, out: Path, wait: float = 120.0):
     return proc.returncode, elapsed, err.decode(errors="replace")
 
 
-@pytest.mark.alone
 @pytest.mark.parametrize("phase", list(PHASES))
 def test_sigint_stops_the_run_within_a_second(phase, warm_cache, tmp_path):
     marker, metrics_may_exist = PHASES[phase]
