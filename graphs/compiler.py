@@ -4,7 +4,9 @@ The generated loop, for each sample ``k``: every block's output kernel in execut
 (values of width-1 ports stay in local variables), a finiteness accumulator, the probe writes,
 then every block's update kernel. A second, *locating* variant checks each output right after it
 is computed and returns (sample, block, port) of the first non-finite value; it is used only
-after the fast loop reported one.
+after the fast loop reported one. The fast loop is compiled twice, lazily: with its array
+arguments marked ``noalias`` (the one that runs), and without, for arrays that share memory
+(:mod:`freqsep.graphs.noalias`).
 
 The source is written to the per-user cache folder under a name that hashes it (block kernels,
 wiring, widths, probe decimations) and the kernel modules' contents, and loaded from there, so
@@ -29,9 +31,13 @@ _KERNEL_HEADER = "import numpy as np\nfrom numba import njit\nfrom importlib imp
 
 @dataclass
 class CompiledGraph:
-    """The generated functions and the argument layout they expect."""
+    """The generated functions and the argument layout they expect.
+
+    ``run`` is compiled with every array argument ``noalias`` (:mod:`freqsep.graphs.noalias`);
+    ``run_aliased`` is the same loop without that promise, for arrays that share memory."""
 
     run: Any
+    run_aliased: Any
     locate: Any
     source: str
     block_names: list[str]
@@ -181,8 +187,8 @@ def generate(plan: Plan, inline: bool = True) -> tuple[str, list[str], list[tupl
 
     sig = ", ".join(["n", "k0", "LAYOUT"] + [f"P{i}, S{i}" for i in range(len(names))])
 
-    def body(locate: bool) -> list[str]:
-        name = "locate_graph" if locate else "run_graph"
+    def body(name: str) -> list[str]:
+        locate = name == "locate_graph"
         src = [
             f"def {name}({sig}):",
             "    chk = 0.0",
@@ -211,7 +217,13 @@ def generate(plan: Plan, inline: bool = True) -> tuple[str, list[str], list[tupl
         f"{alias} = getattr(import_module({mod!r}), {qual!r}){attr}"
         for (mod, qual, attr), alias in imports.items()
     ]
-    lines = head + ["", "", "@GRAPH_JIT"] + body(False) + ["", "", "@GRAPH_JIT"] + body(True)
+    lines = head
+    for deco, name in (
+        ("GRAPH_JIT_NOALIAS", "run_graph"),
+        ("GRAPH_JIT", "run_graph_aliased"),
+        ("GRAPH_JIT", "locate_graph"),
+    ):
+        lines += ["", "", f"@{deco}"] + body(name)
     return "\n".join(lines) + "\n", names, ports
 
 
@@ -241,18 +253,29 @@ def compile_plan(
         inline = default_inline()
     source, names, ports = generate(plan, inline)
     if debug:
-        ns: dict[str, Any] = {"GRAPH_JIT": lambda f: f}
+        ns: dict[str, Any] = {"GRAPH_JIT": lambda f: f, "GRAPH_JIT_NOALIAS": lambda f: f}
         exec(compile(_KERNEL_HEADER + source, "<freqsep-graph-debug>", "exec"), ns)  # noqa: S102
         for key, val in list(ns.items()):
             if key.startswith("K") and hasattr(val, "py_func"):
                 ns[key] = val.py_func
-        return CompiledGraph(ns["run_graph"], ns["locate_graph"], source, names, ports, None)
+        return CompiledGraph(
+            ns["run_graph"], ns["run_graph_aliased"], ns["locate_graph"], source, names, ports, None
+        )
 
     def text(on_disk: bool) -> str:
-        return _KERNEL_HEADER + f"GRAPH_JIT = njit(cache={on_disk}, _nrt=False)\n\n" + source
+        return (
+            _KERNEL_HEADER
+            + f"from {__package__}.noalias import NoAliasCompiler\n"
+            + f"GRAPH_JIT = njit(cache={on_disk}, _nrt=False)\n"
+            + f"GRAPH_JIT_NOALIAS = njit(cache={on_disk}, _nrt=False, "
+            + "pipeline_class=NoAliasCompiler)\n\n"
+            + source
+        )
 
     if cache:  # the per-user cache folder, or in memory if it is not usable (see graphs.cache)
         module, path = load_graph_module(text)
     else:
         module, path = module_in_memory(text(False)), None
-    return CompiledGraph(module.run_graph, module.locate_graph, source, names, ports, path)
+    return CompiledGraph(
+        module.run_graph, module.run_graph_aliased, module.locate_graph, source, names, ports, path
+    )

@@ -12,6 +12,7 @@ from ..blocks.base import Block
 from ..blocks.records import record
 from .compiler import compile_plan, packed_layout
 from .errors import GraphError, NonFiniteError
+from .noalias import overlapping
 from .validation import validate
 
 
@@ -109,15 +110,16 @@ class Simulation:
             except ValueError as exc:
                 raise type(exc)(f"block '{name}': {exc}") from None
         args = self._arguments()
+        loop = self._compiled.run_aliased if overlapping(args) else self._compiled.run
         if n == 0:
-            self._compiled.run(0, self.k, *args)  # compiles (or loads from the cache)
+            loop(0, self.k, *args)  # compiles (or loads from the cache)
         report = progress_printer(n) if progress is True else (progress or None)
         start = self.k
         t0 = time.perf_counter()
         while self.k < start + n:
             m = min(self.chunk, start + n - self.k)
             snapshot = {b: {k: v.copy() for k, v in s.items()} for b, s in self._state.items()}
-            chk = self._compiled.run(m, self.k, *args)
+            chk = loop(m, self.k, *args)
             if chk != 0.0:
                 self._restore(snapshot)
                 self._raise_non_finite(m, args)  # returns if every output was finite
