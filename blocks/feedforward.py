@@ -81,27 +81,26 @@ def _verdict(p, s, theta):
 
 @kernel
 def _xref_output(k, p, s, theta):
-    # the identifier's model if its poles lie inside radius p.radius, else the last one that did
-    # (no helper returning theta or s.model: compiled on its own, as debug mode calls it, Numba
-    # cannot return an array that came inside the record s)
-    if _verdict(p, s, theta) < 2:
-        return (_xref_value(s, theta),)
-    return (_xref_value(s, s.model),)
+    # the identifier's model if its poles lie inside radius p.radius, else the last one that did;
+    # the verdict and x(k) are kept in s.pending for the update kernel of the same sample, which
+    # gets the same theta (so the Schur-Cohn test and the filter run once per sample)
+    verdict = _verdict(p, s, theta)
+    x = _xref_value(s, theta) if verdict < 2 else _xref_value(s, s.model)
+    s.pending[0] = x
+    s.pending[1] = verdict
+    return (x,)
 
 
 @kernel
 def _xref_update(k, p, s, a, theta):
-    verdict = _verdict(p, s, theta)
-    if verdict < 2:
-        x = _xref_value(s, theta)
-        if verdict == 1:
-            for j in range(s.model.shape[0]):
-                s.model[j] = theta[j]
-    else:
-        x = _xref_value(s, s.model)
+    verdict = s.pending[1]
+    if verdict == 1.0:
+        for j in range(s.model.shape[0]):
+            s.model[j] = theta[j]
+    elif verdict == 2.0:
         s.rejected[0] += 1
     line_push(s.a_line, s.a_head, a)
-    line_push(s.x_line, s.x_head, x)
+    line_push(s.x_line, s.x_head, s.pending[0])
 
 
 class FilteredReference(Block):
@@ -159,6 +158,7 @@ class FilteredReference(Block):
                 "model": np.zeros(self.n_a + self.n_b + self.n_m),
                 "work": np.zeros(self.n_a + 1),
                 "rejected": np.zeros(1, dtype=np.int64),
+                "pending": np.zeros(2),  # x(k) and the verdict on theta, output -> update
             },
             params={"radius": np.array([radius])},
             fs=fs,

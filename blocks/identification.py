@@ -28,6 +28,8 @@ def _regressor(s, a_now):
 
 @kernel
 def _ident_output(k, p, s, e, a):
+    # s.phi and s.eps (the a-priori error) stay for the update kernel of the same sample, which
+    # gets the same e and a
     theta = s.theta
     _regressor(s, a)
     phi = s.phi
@@ -36,19 +38,14 @@ def _ident_output(k, p, s, e, a):
     for i in range(theta.shape[0]):
         acc += theta[i] * phi[i]
         out[i] = theta[i]
-    return (out, e - acc)
+    s.eps[0] = e - acc
+    return (out, s.eps[0])
 
 
 @kernel
 def _ident_update(k, p, s, e, u, a, enable):
-    theta = s.theta
     if enable > 0.5:
-        _regressor(s, a)
-        phi = s.phi
-        acc = 0.0
-        for i in range(theta.shape[0]):
-            acc += theta[i] * phi[i]
-        rls_step(theta, s.P, phi, e - acc, p.lam[0], p.trace_max[0], s.Pphi)
+        rls_step(s.theta, s.P, s.phi, s.eps[0], p.lam[0], p.trace_max[0], s.Pphi)
     line_push(s.e_line, s.e_head, e)
     line_push(s.u_line, s.u_head, u)
     line_push(s.a_line, s.a_head, a)
@@ -127,6 +124,7 @@ class SubbandIdentifier(Block):
                 "n_m": np.array([self.n_m], dtype=np.int64),
                 "theta_out": np.zeros(n),
                 "Pphi": np.zeros(n),
+                "eps": np.zeros(1),  # the a-priori error, output -> update
             },
             fs=fs,
         )
