@@ -76,9 +76,14 @@ def kernel(fn: Callable | None = None, *, inline: bool = True) -> Callable:
         params = inspect.signature(f).parameters.values()
         star = any(p.kind is p.VAR_POSITIONAL for p in params)
         mode = "always" if inline and not star else "never"
-        d = njit(cache=True, _nrt=False, inline=mode)(f)
-        # the same function as a separately compiled (and disk-cached) callee
-        d.called = d if mode == "never" else njit(cache=True, _nrt=False, inline="never")(f)
+        d = njit(cache=True, _nrt=False, inline=mode, no_cfunc_wrapper=True)(f)
+        # the same function as a separately compiled (and disk-cached) callee; the same flags
+        # as d, as both share one cache entry
+        d.called = (
+            d
+            if mode == "never"
+            else njit(cache=True, _nrt=False, inline="never", no_cfunc_wrapper=True)(f)
+        )
         return d
 
     return wrap if fn is None else wrap(fn)

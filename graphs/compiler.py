@@ -266,8 +266,8 @@ def compile_plan(
         return (
             _KERNEL_HEADER
             + f"from {__package__}.noalias import NoAliasCompiler\n"
-            + f"GRAPH_JIT = njit(cache={on_disk}, _nrt=False)\n"
-            + f"GRAPH_JIT_NOALIAS = njit(cache={on_disk}, _nrt=False, "
+            + f"GRAPH_JIT = njit(cache={on_disk}, _nrt=False, no_cfunc_wrapper=True)\n"
+            + f"GRAPH_JIT_NOALIAS = njit(cache={on_disk}, _nrt=False, no_cfunc_wrapper=True, "
             + "pipeline_class=NoAliasCompiler)\n\n"
             + source
         )
