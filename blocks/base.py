@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import types
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -58,6 +59,17 @@ import numpy as np
 from numba import njit
 
 from .records import valid_field
+
+
+def _callee(f: Callable) -> Callable:
+    """``f`` as a separately compiled, disk-cached callee for compiled code only: no wrapper for
+    Python callers (2 s less of a cold compile of the built-in graph). A copy of ``f`` under its
+    own qualified name, so that Numba caches it apart from ``f``'s own dispatcher (which Python
+    may call, and which needs its wrapper)."""
+    g = types.FunctionType(f.__code__, f.__globals__, f.__name__, f.__defaults__, f.__closure__)
+    g.__qualname__ = f"{f.__qualname__}__called"
+    g.__module__, g.__doc__, g.__kwdefaults__ = f.__module__, f.__doc__, f.__kwdefaults__
+    return njit(cache=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)(g)
 
 
 def kernel(fn: Callable | None = None, *, inline: bool = True) -> Callable:
@@ -77,13 +89,7 @@ def kernel(fn: Callable | None = None, *, inline: bool = True) -> Callable:
         star = any(p.kind is p.VAR_POSITIONAL for p in params)
         mode = "always" if inline and not star else "never"
         d = njit(cache=True, _nrt=False, inline=mode, no_cfunc_wrapper=True)(f)
-        # the same function as a separately compiled (and disk-cached) callee; the same flags
-        # as d, as both share one cache entry
-        d.called = (
-            d
-            if mode == "never"
-            else njit(cache=True, _nrt=False, inline="never", no_cfunc_wrapper=True)(f)
-        )
+        d.called = d if mode == "never" else _callee(f)
         return d
 
     return wrap if fn is None else wrap(fn)
