@@ -218,6 +218,8 @@ def generate(plan: Plan, inline: bool = True) -> tuple[str, list[str], list[tupl
         for (mod, qual, attr), alias in imports.items()
     ]
     lines = head
+    # the plain loop is a function of its own, not a second dispatcher of run_graph: Numba's disk
+    # cache is keyed by the function's name, and the two must not share an entry
     for deco, name in (
         ("GRAPH_JIT_NOALIAS", "run_graph"),
         ("GRAPH_JIT", "run_graph_aliased"),

@@ -21,6 +21,11 @@ from collections.abc import Iterable
 import numpy as np
 from numba.core import compiler
 
+try:
+    from numpy.lib.array_utils import byte_bounds
+except ImportError:  # NumPy < 2
+    from numpy import byte_bounds
+
 
 class NoAliasCompiler(compiler.Compiler):
     """Numba's default pipeline, with every pointer argument marked ``noalias``."""
@@ -38,25 +43,11 @@ def _arrays(args: Iterable) -> Iterable[np.ndarray]:
             yield from _arrays(a)
 
 
-def _extent(a: np.ndarray) -> tuple[int, int] | None:
-    """First and one-past-last byte address of ``a``'s elements (``None`` when empty)."""
-    if a.size == 0:
-        return None
-    lo = hi = a.__array_interface__["data"][0]
-    for n, stride in zip(a.shape, a.strides, strict=True):
-        reach = (n - 1) * stride
-        if reach < 0:
-            lo += reach
-        else:
-            hi += reach
-    return lo, hi + a.itemsize
-
-
 def overlapping(args: Iterable) -> bool:
     """Whether any two of the arrays in ``args`` (arrays, or tuples of them at any depth) have
     elements in a common byte range. Conservative for strided views of one buffer: their
     ranges may interleave without a common element, and they count as overlapping."""
-    spans = sorted(e for e in map(_extent, _arrays(args)) if e is not None)
+    spans = sorted(byte_bounds(a) for a in _arrays(args) if a.size)
     end = -1
     for lo, hi in spans:
         if lo < end:
