@@ -12,9 +12,10 @@ two Numba kernels that do the per-sample arithmetic:
   adaptive quantity; int64 counters allowed). The simulation owns copies of it.
   Keys of both are identifiers without a leading ``_`` and without ``__``.
 * ``output_kernel(k, p, s, *u_ft) -> tuple``: the block's outputs at sample ``k`` from its state
-  ``s`` and its *feedthrough* inputs ``u_ft`` (in port order). It must not change ``s`` except
-  for writing into output buffers. A *sink* (a block with no outputs) has ``output_kernel =
-  None``.
+  ``s`` and its *feedthrough* inputs ``u_ft`` (in port order). It must not change ``s`` in a way
+  that changes its outputs: it writes into output buffers, and may keep values in scratch
+  state for the update kernel of the same sample (computed once, read there). A *sink* (a
+  block with no outputs) has ``output_kernel = None``.
 * ``update_kernel(k, p, s, *u) -> None``: next state from state and *all* inputs (in port order);
   ``None`` for a block without state to update.
 

@@ -71,8 +71,9 @@ def schur_stable(th, n_a, radius, work):
 
 @kernel
 def _verdict(p, s, theta):
-    """0: ``theta`` is the model accepted last (a region that does not identify keeps its
-    theta); 1: a new model that passes the test; 2: a model to reject."""
+    """0: ``theta``'s plant part [theta_A, theta_B] is the model accepted last (a region that
+    does not identify keeps its theta; theta_M does not enter x); 1: a new model that passes the
+    test; 2: a model to reject."""
     for j in range(s.model.shape[0]):
         if theta[j] != s.model[j]:
             return 1 if schur_stable(theta, s.n_a[0], p.radius[0], s.work) else 2
@@ -155,7 +156,7 @@ class FilteredReference(Block):
                 "x_head": xh,
                 "n_a": np.array([self.n_a], dtype=np.int64),
                 "n_b": np.array([self.n_b], dtype=np.int64),
-                "model": np.zeros(self.n_a + self.n_b + self.n_m),
+                "model": np.zeros(self.n_a + self.n_b),  # [theta_A, theta_B] in use
                 "work": np.zeros(self.n_a + 1),
                 "rejected": np.zeros(1, dtype=np.int64),
                 "pending": np.zeros(2),  # x(k) and the verdict on theta, output -> update
@@ -197,7 +198,9 @@ def _ctrl_step(p, s, x, e):
 @kernel
 def _ctrl_update(k, p, s, a, x, e, enable, excited):
     # kept under graphs.compiler.CALL_ABOVE bytecode bytes, so that the graph inlines it
-    y_hat = contribution(s.theta, x, s.x_line, s.x_head, s.delay[0])
+    y_hat = 0.0
+    if p.sup_window[0] > 0:
+        y_hat = contribution(s.theta, x, s.x_line, s.x_head, s.delay[0])
     if adapting(s, enable):
         _ctrl_step(p, s, x, e)
     supervise(k, p, s, e, y_hat, excited)

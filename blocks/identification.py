@@ -27,25 +27,61 @@ def _regressor(s, a_now):
 
 
 @kernel
-def _ident_output(k, p, s, e, a):
-    # s.phi and s.eps (the a-priori error) stay for the update kernel of the same sample, which
-    # gets the same e and a
-    theta = s.theta
+def _refresh_theta_out(s):
+    # s.theta_out, the output theta(k-1), is a copy of s.theta refreshed only after an update
+    # changed it (s.dirty), so that a region that does not identify costs no copy. Returns
+    # nothing: compiled on its own, Numba cannot return an array that came inside the record s
+    if s.dirty[0] != 0:
+        out, theta = s.theta_out, s.theta
+        for i in range(theta.shape[0]):
+            out[i] = theta[i]
+        s.dirty[0] = 0
+
+
+@kernel
+def _prediction_error(s, e, a):
+    # s.phi <- phi_S(k); returns the a-priori error eps(k) = e(k) - theta(k-1)^T phi_S(k)
     _regressor(s, a)
-    phi = s.phi
-    out = s.theta_out
+    theta, phi = s.theta, s.phi
     acc = 0.0
     for i in range(theta.shape[0]):
         acc += theta[i] * phi[i]
-        out[i] = theta[i]
-    s.eps[0] = e - acc
-    return (out, s.eps[0])
+    return e - acc
+
+
+@kernel
+def _ident_output(k, p, s, e, a):
+    # s.phi and s.eps (the a-priori error) stay for the update kernel of the same sample, which
+    # gets the same e and a
+    s.eps[0] = _prediction_error(s, e, a)
+    _refresh_theta_out(s)
+    return (s.theta_out, s.eps[0])
 
 
 @kernel
 def _ident_update(k, p, s, e, u, a, enable):
     if enable > 0.5:
         rls_step(s.theta, s.P, s.phi, s.eps[0], p.lam[0], p.trace_max[0], s.Pphi)
+        s.dirty[0] = 1
+    line_push(s.e_line, s.e_head, e)
+    line_push(s.u_line, s.u_head, u)
+    line_push(s.a_line, s.a_head, a)
+
+
+@kernel
+def _ident_theta_output(k, p, s):
+    _refresh_theta_out(s)
+    return (s.theta_out,)
+
+
+@kernel
+def _ident_update_lazy(k, p, s, e, u, a, enable):
+    # without the error output, the regressor and the a-priori error are computed here, and only
+    # while the region identifies
+    if enable > 0.5:
+        eps = _prediction_error(s, e, a)
+        rls_step(s.theta, s.P, s.phi, eps, p.lam[0], p.trace_max[0], s.Pphi)
+        s.dirty[0] = 1
     line_push(s.e_line, s.e_head, e)
     line_push(s.u_line, s.u_head, u)
     line_push(s.a_line, s.a_head, a)
@@ -68,6 +104,11 @@ class SubbandIdentifier(Block):
     Ports: inputs ``e`` (e_i, feedthrough), ``u`` (u_i, no feedthrough), ``a`` (a_i,
     feedthrough), ``enable`` (no feedthrough); outputs ``theta`` ([theta_A, theta_B, theta_M] at
     k-1, width nA+nB+nM) and ``error`` (the a-priori error eps_i(k)).
+
+    ``error_output=False`` drops the ``error`` port: ``e`` and ``a`` are then not feedthrough,
+    and the regressor and eps_i(k) are computed in the update, only while ``enable`` is on (the
+    same arithmetic, so the same theta bit for bit). A graph of many regions, one identifying at
+    a time, then spends nothing on the others' identifiers but their delay lines.
     """
 
     output_kernel = _ident_output
@@ -83,6 +124,7 @@ class SubbandIdentifier(Block):
         p0: float = 1e3,
         trace_max: float | None = 1e6,
         theta0=None,
+        error_output: bool = True,
         fs=None,
     ) -> None:
         self.n_a = whole(self, "n_a", n_a, 1)
@@ -100,14 +142,19 @@ class SubbandIdentifier(Block):
         el, eh = line_state(self.n_a)
         ul, uh = line_state(self.n_b)
         al, ah = line_state(self.n_m - 1)
+        if error_output is not True and error_output is not False:
+            raise fail(self, "error_output", "True or False", error_output)
+        self.error_output = error_output
+        if not error_output:
+            self.output_kernel, self.update_kernel = _ident_theta_output, _ident_update_lazy
         super().__init__(
             inputs=[
-                Port("e", 1),
+                Port("e", 1, feedthrough=error_output),
                 Port("u", 1, feedthrough=False),
-                Port("a", 1),
+                Port("a", 1, feedthrough=error_output),
                 Port("enable", 1, feedthrough=False),
             ],
-            outputs=[Port("theta", n), Port("error", 1)],
+            outputs=[Port("theta", n)] + ([Port("error", 1)] if error_output else []),
             params={"lam": np.array([lam]), "trace_max": np.array([tmax])},
             state={
                 "theta": th.copy(),
@@ -122,7 +169,8 @@ class SubbandIdentifier(Block):
                 "n_a": np.array([self.n_a], dtype=np.int64),
                 "n_b": np.array([self.n_b], dtype=np.int64),
                 "n_m": np.array([self.n_m], dtype=np.int64),
-                "theta_out": np.zeros(n),
+                "theta_out": th.copy(),
+                "dirty": np.zeros(1, dtype=np.int64),  # theta changed since theta_out was set
                 "Pphi": np.zeros(n),
                 "eps": np.zeros(1),  # the a-priori error, output -> update
             },
@@ -158,6 +206,7 @@ def _nlms_update(k, p, s, e, u, a, enable):
         g = p.mu[0] * (e - acc) / nrm
         for i in range(theta.shape[0]):
             theta[i] += g * phi[i]
+        s.dirty[0] = 1
     line_push(s.e_line, s.e_head, e)
     line_push(s.u_line, s.u_head, u)
     line_push(s.a_line, s.a_head, a)

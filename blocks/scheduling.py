@@ -19,11 +19,18 @@ def _sched_output(k, p, s):
     n = act.shape[0]
     n_act = out.shape[0] - 2 * n - 3
     r, phase = s.region[0], s.phase[0]
+    listening = 1 if k < p.listen[0] else 0
+    # the outputs are a function of (region, phase, joint phase, listening): recomputed only
+    # when one of them changed since the last sample
+    key = s.shown
+    if key[0] == r and key[1] == phase and key[2] == s.joint_phase[0] and key[3] == listening:
+        return (out,)
+    key[0], key[1], key[2], key[3] = r, phase, s.joint_phase[0], listening
     idc, edc = p.identify_during_control[0], p.excite_during_control[0]
     mode = p.mode[0]
     for i in range(out.shape[0]):
         out[i] = 0.0
-    if k < p.listen[0]:
+    if listening == 1:
         return (out,)
     if r < n:
         ident = phase == 0 or idc == 1
@@ -242,6 +249,8 @@ class RegionScheduler(Block):
                 "snapshot": np.zeros((n, self.n_q)),
                 "events": np.full((n + (self.joint_dwell > 0), 2), -1, dtype=np.int64),
                 "out": np.zeros(2 * n + n_act + 3),
+                # (region, phase, joint phase, listening) that "out" shows; -1: not computed yet
+                "shown": np.full(4, -1, dtype=np.int64),
                 "tmp": np.zeros(1),
                 # joint phase: 0 not begun, 1 running, 2 over; and the samples spent in it
                 "joint_phase": counter.copy(),

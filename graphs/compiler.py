@@ -177,13 +177,9 @@ def generate(plan: Plan, inline: bool = True) -> tuple[str, list[str], list[tupl
     # One cheap test per sample: the sum of the outputs times 0.0 is NaN if any output is NaN or
     # Inf. A sum of large finite values can also overflow; the locating pass then finds no
     # non-finite output and the run goes on (Simulation._raise_non_finite).
-    scalars = [v for v, w in widths.items() if w == 1]
-    vectors = [v for v, w in widths.items() if w > 1]
-    chk = []
-    if scalars:
-        chk.append("chk += (" + " + ".join(scalars) + ") * 0.0")
-    for v in vectors:
-        chk.append(f"chk += np.sum({v}) * 0.0")
+    # The terms are added as a balanced tree, so that the sum is a short dependency chain.
+    terms = [v if w == 1 else f"np.sum({v})" for v, w in widths.items()]
+    chk = [f"chk += {_tree_sum(terms)} * 0.0"] if terms else []
 
     sig = ", ".join(["n", "k0", "LAYOUT"] + [f"P{i}, S{i}" for i in range(len(names))])
 
@@ -227,6 +223,16 @@ def generate(plan: Plan, inline: bool = True) -> tuple[str, list[str], list[tupl
     ):
         lines += ["", "", f"@{deco}"] + body(name)
     return "\n".join(lines) + "\n", names, ports
+
+
+def _tree_sum(terms: list[str]) -> str:
+    """``terms`` summed pairwise: ``((a + b) + (c + d))``."""
+    while len(terms) > 1:
+        terms = [
+            f"({terms[j]} + {terms[j + 1]})" if j + 1 < len(terms) else terms[j]
+            for j in range(0, len(terms), 2)
+        ]
+    return terms[0]
 
 
 def structure_key(plan: Plan, inline: bool | None = None) -> str:

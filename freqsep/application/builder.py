@@ -279,12 +279,8 @@ def _add_region(g: Graph, spec: FreqSepSpec, i: int, act: str, j: int, delay: in
     r = spec.regions[i]
     if "identifier" in factories:
         ident = factories["identifier"](r, i, spec)
-    elif r.lambda_m is not None or r.p0_m is not None:
-        ident = split_identifier(r)
     else:
-        ident = blocks.SubbandIdentifier(
-            r.n_a, r.n_b, r.n_m, lam=r.lambda_s, p0=r.p0_s, trace_max=r.trace_max
-        )
+        ident = _rls_identifier(r, i, spec)
     if "reference" in factories:
         xref = factories["reference"](r, i, spec)
     else:
@@ -411,6 +407,9 @@ def _initial_taps(ctrl, r, i: int) -> None:
 def _rls_identifier(r, i, spec, **kw):
     if r.lambda_m is not None or r.p0_m is not None:
         return split_identifier(r, **kw)
+    # the graph reads only theta: without the error port, only the identifying region computes
+    # its regressor
+    kw = {"error_output": False, **kw}
     return blocks.SubbandIdentifier(
         r.n_a, r.n_b, r.n_m, lam=r.lambda_s, p0=r.p0_s, trace_max=r.trace_max, **kw
     )

@@ -83,6 +83,14 @@ FEEDFORWARD_CASES = {
         {"enable": OFF_AT_M},
         1,
     ),
+    "subband_identifier_theta_only": (
+        lambda: blocks.SubbandIdentifier(2, 2, 3, lam=0.99, error_output=False),
+        _ident_inputs(1),
+        {"enable": OFF_AT_M},
+        # theta(k+1) is the first output to see e(k), a(k) and enable(k); u(k) enters the
+        # regressor at k+1, so theta(k+2)
+        {"e": 1, "a": 1, "enable": 1, "u": 2},
+    ),
     "nlms_identifier": (
         lambda: blocks.NLMSIdentifier(2, 3, 2, mu=0.3),
         _ident_inputs(3),

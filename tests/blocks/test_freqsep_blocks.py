@@ -60,6 +60,33 @@ def test_identifier_holds_when_disabled():
     assert np.all(run(g, n)["th"] == 0.0)
 
 
+def test_identifier_without_error_port_gives_the_same_theta_bit_for_bit():
+    # error_output=False moves the regressor and the a-priori error into the update, computed
+    # only while enable is on: the same arithmetic, so theta must not differ in any bit
+    rng = np.random.default_rng(3)
+    n = 3000
+    e, u, a = (rng.standard_normal(n) for _ in range(3))
+    enable = (np.arange(n) % 700 < 400).astype(float)  # on, off, on, ... (holds in between)
+    thetas = []
+    for error_output in (True, False):
+        g = graphs.Graph(fs=FS)
+        for name, x in (("e", e), ("u", u), ("a", a), ("on", enable)):
+            g.add(name, blocks.ArraySource(x))
+        ident = g.add("id", blocks.SubbandIdentifier(3, 2, 2, lam=0.995, error_output=error_output))
+        for p in ("e", "u", "a"):
+            g.connect(p, f"id.{p}")
+        g.connect("on", "id.enable")
+        g.add("th", blocks.Probe())
+        g.connect("id.theta", "th")
+        thetas.append(run(g, n)["th"])
+    assert [p.name for p in ident.outputs] == ["theta"]
+    assert not ident.input("e").feedthrough and not ident.input("a").feedthrough
+    assert np.any(thetas[0][-1] != 0.0)
+    assert np.array_equal(thetas[0], thetas[1])
+    held = np.flatnonzero(enable[:-1] == 0.0) + 1  # theta(k) = theta(k-1) after a sample off
+    assert np.array_equal(thetas[1][held], thetas[1][held - 1])
+
+
 def test_filtered_reference_equals_lfilter_of_the_identified_model():
     rng = np.random.default_rng(2)
     n = 2000
