@@ -6,6 +6,7 @@ from .base import Block, BlockError, Port, kernel
 from .excitation import Excitation
 from .feedforward import FilteredReference, FxRLSController
 from .fir import FIR, FIRBank
+from .fullband import FullbandFxNLMS, FullbandFxRLS
 from .fxnlms import FxNLMSController
 from .identification import NLMSIdentifier, SubbandIdentifier
 from .iir import IIR
@@ -20,6 +21,7 @@ from .recorded_excitation import RecordedExcitation
 from .rls import RLS
 from .routing import Delay, Demux, Mux, TappedDelay
 from .scheduling import RegionScheduler
+from .secondary_path import OnlineSecondaryPath
 from .sources import ArraySource, Constant, Sine, WhiteNoise
 from .split_identifier import SplitRLSIdentifier
 from .statespace import StateSpace
@@ -59,4 +61,7 @@ __all__ = [
     "FxNLMSController",
     "SplitRLSIdentifier",
     "RecordedExcitation",
+    "FullbandFxRLS",
+    "FullbandFxNLMS",
+    "OnlineSecondaryPath",
 ]

@@ -19,7 +19,7 @@ import numpy as np
 
 from .base import Block, Port, fail, kernel, positive_float, whole
 from .feedforward import FxRLSController, _ctrl_update
-from .lines import line_push, line_state
+from .lines import line_push, line_state, row_push
 from .rls import rls_step
 from .values import as_array
 
@@ -182,17 +182,6 @@ def _joint_output(k, p, s, a, theta_init):
 
 
 @kernel
-def _joint_push(lines, heads, i, x):
-    m = lines.shape[1] // 2
-    h = heads[i] - 1
-    if h < 0:
-        h += m
-    lines[i, h] = x
-    lines[i, h + m] = x
-    heads[i] = h
-
-
-@kernel
 def _joint_update(k, p, s, a, x, e, enable, theta_init):
     theta, P, phi, Pphi, started = s.theta, s.P, s.phi, s.Pphi, s.started
     al, ah, xl, xh = s.a_lines, s.a_heads, s.x_lines, s.x_heads
@@ -211,8 +200,8 @@ def _joint_update(k, p, s, a, x, e, enable, theta_init):
                 phi[i * nq + j] = xl[i, xh[i] + j - 1]
         rls_step(theta, P, phi, -e, p.lam[0], p.trace_max[0], Pphi)
     for i in range(n_reg):
-        _joint_push(al, ah, i, av[i])
-        _joint_push(xl, xh, i, xv[i])
+        row_push(al, ah, i, av[i])
+        row_push(xl, xh, i, xv[i])
 
 
 class JointFxRLSController(Block):

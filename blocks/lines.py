@@ -23,3 +23,15 @@ def line_push(line, head, x):
     line[h] = x
     line[h + n] = x
     head[0] = h
+
+
+@kernel
+def row_push(lines, heads, i, x):
+    """:func:`line_push` on row ``i`` of a stack of lines (``lines[i]``, ``heads[i]``)."""
+    n = lines.shape[1] // 2
+    h = heads[i] - 1
+    if h < 0:
+        h += n
+    lines[i, h] = x
+    lines[i, h + n] = x
+    heads[i] = h
