@@ -1,4 +1,5 @@
-"""The ``freqsep`` command line: ``run``, ``config``, ``drive`` and ``bench``.
+"""The ``freqsep`` command line: ``run``, ``config``, ``drive``, ``sweep``, ``compare`` and
+``bench``.
 
 A user's mistake (a bad flag, config key or value, an unreadable file, a run stopped by a
 non-finite value) prints one line ``freqsep: error: ...`` naming the key, file or block and
@@ -405,6 +406,33 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_compare(args: argparse.Namespace) -> int:
+    from .application.compare import compare, compare_table, load_compare_config, parse_algorithms
+
+    names = None if args.algorithms is None else parse_algorithms(args.algorithms)
+    overrides = _overrides(args.set)
+    for key in ("samples", "seed"):
+        if getattr(args, key) is not None:
+            overrides[key] = getattr(args, key)
+    cfg, options = load_compare_config(args.config, overrides)
+    out = Path(args.out or Path("runs") / cfg.spec.name)
+    _check_writable(out)
+    say = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr))
+    result = compare(
+        cfg,
+        names if names is not None else options["algorithms"],
+        out,
+        options={k: v for k, v in options.items() if k != "algorithms"},
+        figure=not args.no_figures,
+        say=say,
+    )
+    print(f"\n{cfg.spec.name}: PES power reduction over the last quarter of the run")
+    print(compare_table(result, cfg.spec.fs))
+    more = "" if args.no_figures else " and compare.png"
+    print(f"\n  wrote {out / 'compare.json'}{more}")
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from .benchmarks import run_all
 
@@ -519,6 +547,39 @@ def build_parser() -> argparse.ArgumentParser:
     )
     w.add_argument("--quiet", action="store_true", help="no progress line")
     w.set_defaults(func=cmd_sweep)
+    cp = sub.add_parser(
+        "compare",
+        help="FREQ_SEPA against full-band FxRLS / FxLMS on the same signals",
+        description="Draw the config's signals once (default: the built-in drive) and run "
+        "each algorithm on them: freqsep (FREQ_SEPA as 'freqsep run' does), fxrls_oracle "
+        "(full-band FxRLS through the true paths), fxrls and fxlms (full-band, online "
+        "modelling of the paths). Writes DIR/compare.json (attenuation over the last quarter "
+        "of the run, per band, the least-squares bounds, ns/sample, adapted parameters, "
+        "convergence) and DIR/compare.png. Full-band options: the config's [compare] table ("
+        "n_taps, excitation, model_mu, ...; see freqsep.application.compare.COMPARE_KEYS).",
+    )
+    cp.add_argument("config", nargs="?", help="TOML configuration (see examples/*.toml)")
+    cp.add_argument(
+        "--algorithms",
+        metavar="A,B,...",
+        help="comma-separated: freqsep, fxrls_oracle, fxrls, fxlms (default: all, or the "
+        "config's compare.algorithms)",
+    )
+    cp.add_argument("--out", metavar="DIR", help="output folder (default runs/<name>)")
+    cp.add_argument(
+        "--samples", type=_whole_arg(1), metavar="N", help="samples to simulate (e.g. 400000)"
+    )
+    cp.add_argument("--seed", type=_whole_arg(0), metavar="S", help="random seed (>= 0)")
+    cp.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config key, e.g. --set compare.n_taps=32 (repeatable)",
+    )
+    cp.add_argument("--no-figures", action="store_true", help="skip compare.png")
+    cp.add_argument("--quiet", action="store_true", help="no progress lines")
+    cp.set_defaults(func=cmd_compare)
     b = sub.add_parser("bench", help="time graphs against hand-fused Numba kernels")
     b.add_argument("--quick", action="store_true", help="shorter runs")
     b.add_argument("--no-peers", action="store_true", help="skip bdsim/PathSim/python-control")

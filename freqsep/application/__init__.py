@@ -6,6 +6,7 @@ Layers (each imports only those before it): ``blocks`` <- ``graphs`` (engine) <-
 """
 
 from .builder import FreqSepGraph, frequency_separation, region_filters
+from .compare import compare
 from .spec import FreqSepSpec, RegionSpec, ScheduleSpec, SpecError, check_spec
 
 __all__ = [
@@ -15,6 +16,7 @@ __all__ = [
     "ScheduleSpec",
     "SpecError",
     "check_spec",
+    "compare",
     "frequency_separation",
     "region_filters",
 ]
