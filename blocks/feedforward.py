@@ -31,9 +31,9 @@ def _xref_value(s, th):
     n_a, n_b = s.n_a[0], s.n_b[0]
     acc = 0.0
     for j in range(n_b):
-        acc += th[n_a + j] * al[ah[0] + j]
+        acc += th[n_a + j] * al[np.uint64(ah[0] + j)]
     for j in range(n_a):
-        acc += th[j] * xl[xh[0] + j]
+        acc += th[j] * xl[np.uint64(xh[0] + j)]
     return acc
 
 
@@ -172,7 +172,7 @@ def _ctrl_output(k, p, s, a):
     acc = 0.0
     acc += theta[0] * a
     for j in range(1, theta.shape[0]):
-        acc += theta[j] * al[ah[0] + j - 1]
+        acc += theta[j] * al[np.uint64(ah[0] + j - 1)]
     for j in range(theta.shape[0]):
         out[j] = theta[j]
     return (acc, out)
@@ -191,7 +191,7 @@ def _ctrl_step(p, s, x, e):
     D = s.delay[0]
     for j in range(theta.shape[0]):
         lag = D + j
-        phi[j] = x if lag == 0 else xl[xh[0] + lag - 1]
+        phi[j] = x if lag == 0 else xl[np.uint64(xh[0] + lag - 1)]
     rls_step(theta, s.P, phi, -e, p.lam[0], p.trace_max[0], s.Pphi)
 
 

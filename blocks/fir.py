@@ -15,7 +15,7 @@ def _fir_output(k, p, s, u):
     h = s.head[0]
     acc = b[0] * u
     for j in range(1, b.shape[0]):
-        acc += b[j] * line[h + j - 1]
+        acc += b[j] * line[np.uint64(h + j - 1)]
     return (acc,)
 
 
@@ -26,7 +26,7 @@ def _fir_output_delayed(k, p, s):
     h = s.head[0]
     acc = 0.0
     for j in range(1, b.shape[0]):
-        acc += b[j] * line[h + j - 1]
+        acc += b[j] * line[np.uint64(h + j - 1)]
     return (acc,)
 
 
@@ -65,6 +65,8 @@ class FIR(Block):
 def _bank_rows(H, line, h, u, y, m0, m1):
     # Up to four bands at once in independent register accumulators; each band still sums its
     # taps in the order j = 0, 1, ... (bit-identical to filtering one band at a time).
+    # The line is indexed with np.uint64: Numba then emits no negative-index wraparound, which
+    # cost four instructions per tap.
     L = H.shape[1]
     if m1 - m0 == 4:
         a0 = H[m0, 0] * u
@@ -72,7 +74,7 @@ def _bank_rows(H, line, h, u, y, m0, m1):
         a2 = H[m0 + 2, 0] * u
         a3 = H[m0 + 3, 0] * u
         for j in range(1, L):
-            x = line[h + j - 1]
+            x = line[np.uint64(h + j - 1)]
             a0 += H[m0, j] * x
             a1 += H[m0 + 1, j] * x
             a2 += H[m0 + 2, j] * x
@@ -82,7 +84,7 @@ def _bank_rows(H, line, h, u, y, m0, m1):
         a0 = H[m0, 0] * u
         a1 = H[m0 + 1, 0] * u
         for j in range(1, L):
-            x = line[h + j - 1]
+            x = line[np.uint64(h + j - 1)]
             a0 += H[m0, j] * x
             a1 += H[m0 + 1, j] * x
         y[m0], y[m0 + 1] = a0, a1
@@ -90,7 +92,7 @@ def _bank_rows(H, line, h, u, y, m0, m1):
         for m in range(m0, m1):
             a0 = H[m, 0] * u
             for j in range(1, L):
-                a0 += H[m, j] * line[h + j - 1]
+                a0 += H[m, j] * line[np.uint64(h + j - 1)]
             y[m] = a0
 
 

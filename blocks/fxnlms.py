@@ -24,7 +24,7 @@ def _nlms_ctrl_output(k, p, s, a):
     theta, al, ah, out = s.theta, s.a_line, s.a_head, s.theta_out
     acc = theta[0] * a
     for j in range(1, theta.shape[0]):
-        acc += theta[j] * al[ah[0] + j - 1]
+        acc += theta[j] * al[np.uint64(ah[0] + j - 1)]
     for j in range(theta.shape[0]):
         out[j] = theta[j]
     return (acc, out)
@@ -39,7 +39,7 @@ def _nlms_ctrl_update(k, p, s, a, x, e, enable, excited):
         nrm = p.delta[0]
         for j in range(theta.shape[0]):
             lag = D + j
-            phi[j] = x if lag == 0 else xl[xh[0] + lag - 1]
+            phi[j] = x if lag == 0 else xl[np.uint64(xh[0] + lag - 1)]
             nrm += phi[j] * phi[j]
         g = s.mu[0] * e / nrm
         for j in range(theta.shape[0]):

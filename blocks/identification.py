@@ -18,12 +18,12 @@ def _regressor(s, a_now):
     phi = s.phi
     nA, nB, nM = s.n_a[0], s.n_b[0], s.n_m[0]
     for j in range(nA):
-        phi[j] = el[eh[0] + j]
+        phi[j] = el[np.uint64(eh[0] + j)]
     for j in range(nB):
-        phi[nA + j] = ul[uh[0] + j]
+        phi[nA + j] = ul[np.uint64(uh[0] + j)]
     phi[nA + nB] = a_now
     for j in range(nM - 1):
-        phi[nA + nB + 1 + j] = al[ah[0] + j]
+        phi[nA + nB + 1 + j] = al[np.uint64(ah[0] + j)]
 
 
 @kernel

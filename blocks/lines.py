@@ -1,5 +1,8 @@
 """Delay-line helpers shared by kernels: a ring of the last n samples stored twice, so that
-``line[h : h + n]`` is always the contiguous window ``[x(k-1), x(k-2), ..., x(k-n)]``."""
+``line[h : h + n]`` is always the contiguous window ``[x(k-1), x(k-2), ..., x(k-n)]``.
+
+Kernels read a line as ``line[np.uint64(h + j)]``: with an unsigned index Numba emits no
+negative-index wraparound (three to four instructions per read in the graph loop)."""
 
 from __future__ import annotations
 

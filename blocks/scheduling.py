@@ -79,57 +79,84 @@ def _set_event(events, i, j, value):
 
 
 @kernel
-def _sched_update(k, p, s, thetas):
-    act, tol = p.actuator, p.tol[0]
-    snaps, events, tmp = s.snapshot, s.events, s.tmp
-    region, phase, elapsed = s.region, s.phase, s.elapsed
-    joint_phase, joint_elapsed = s.joint_phase, s.joint_elapsed
-    n = act.shape[0]
-    r = region[0]
-    if k < p.listen[0]:
-        return
-    if r >= n:
-        if joint_phase[0] == 1:
-            joint_elapsed[0] += 1
-            if joint_elapsed[0] >= p.joint_dwell[0]:
-                joint_phase[0] = 2
-                _set_event(events, n, 1, k + 1)
-        return
-    warmup, min_dwell = p.warmup_len[0], p.min_dwell[0]
-    max_dwell, every = p.max_dwell[0], p.check_every[0]
-    mode = p.mode[0]
-    elapsed[0] += 1
-    t = elapsed[0]
-    lo = 0 if mode == SIMULTANEOUS else r
-    hi = n if mode == SIMULTANEOUS else r + 1
-    if phase[0] == 0:
-        if t >= warmup:
-            phase[0] = 1
-            elapsed[0] = 0
-            for i in range(lo, hi):
-                events[i, 0] = k + 1
-                v = as_array(thetas[i], tmp)
-                for j in range(v.shape[0]):
-                    snaps[i, j] = v[j]
-        return
-    done = t >= max_dwell
-    if t % every == 0:
-        converged = t >= min_dwell
+def _region_span(p, r):
+    # the regions that adapt together: all of them (simultaneous) or the active one
+    n = p.actuator.shape[0]
+    if p.mode[0] == SIMULTANEOUS:
+        return 0, n
+    return r, r + 1
+
+
+@kernel(inline=False)
+def _start_control(k, p, s, thetas):
+    """Phase 0 -> 1 at sample k + 1: the event, and the controllers' taps as the snapshot the
+    first convergence check compares with. Compiled on its own: it runs once per region."""
+    lo, hi = _region_span(p, s.region[0])
+    s.phase[0] = 1
+    s.elapsed[0] = 0
+    for i in range(lo, hi):
+        s.events[i, 0] = k + 1
+        v = as_array(thetas[i], s.tmp)
+        for j in range(v.shape[0]):
+            s.snapshot[i, j] = v[j]
+
+
+@kernel(inline=False)
+def _check_phase(k, p, s, thetas, t):
+    """At a convergence check (``t % check_every == 0``) or at ``max_dwell``: freeze the
+    region(s) if converged or over time, and move on. Compiled on its own: it runs once per
+    ``check_every`` samples."""
+    n = p.actuator.shape[0]
+    r = s.region[0]
+    lo, hi = _region_span(p, r)
+    tol = p.tol[0]
+    done = t >= p.max_dwell[0]
+    if t % p.check_every[0] == 0:
+        converged = t >= p.min_dwell[0]
         for i in range(lo, hi):
-            num, nrm = _relative_change(thetas[i], snaps[i], tmp)
+            num, nrm = _relative_change(thetas[i], s.snapshot[i], s.tmp)
             if not (num <= tol * tol * nrm and nrm > 0.0):
                 converged = False
         if converged:
             done = True
     if done:
         for i in range(lo, hi):
-            events[i, 1] = k + 1
-        region[0] = r + 1 if mode != SIMULTANEOUS else n
-        phase[0] = 0
-        elapsed[0] = 0
-        if region[0] >= n and p.joint_dwell[0] > 0:
-            joint_phase[0] = 1
-            _set_event(events, n, 0, k + 1)
+            s.events[i, 1] = k + 1
+        s.region[0] = r + 1 if p.mode[0] != SIMULTANEOUS else n
+        s.phase[0] = 0
+        s.elapsed[0] = 0
+        if s.region[0] >= n and p.joint_dwell[0] > 0:
+            s.joint_phase[0] = 1
+            _set_event(s.events, n, 0, k + 1)
+
+
+@kernel(inline=False)
+def _joint_tick(k, p, s):
+    """One sample of the joint phase; at its end the event. Called only during that phase."""
+    s.joint_elapsed[0] += 1
+    if s.joint_elapsed[0] >= p.joint_dwell[0]:
+        s.joint_phase[0] = 2
+        _set_event(s.events, p.actuator.shape[0], 1, k + 1)
+
+
+@kernel
+def _sched_update(k, p, s, thetas):
+    # the per-sample part (counting); the transitions are called functions, so that this stays
+    # small enough for the graph to inline
+    if k < p.listen[0]:
+        return
+    if s.region[0] >= p.actuator.shape[0]:
+        if s.joint_phase[0] == 1:
+            _joint_tick(k, p, s)
+        return
+    s.elapsed[0] += 1
+    t = s.elapsed[0]
+    if s.phase[0] == 0:
+        if t >= p.warmup_len[0]:
+            _start_control(k, p, s, thetas)
+        return
+    if t >= p.max_dwell[0] or t % p.check_every[0] == 0:
+        _check_phase(k, p, s, thetas, t)
 
 
 class RegionScheduler(Block):

@@ -17,12 +17,12 @@ def _split_regressors(s, a_now):
     pab, pm = s.phi_ab, s.phi_m
     nA, nB, nM = s.n_a[0], s.n_b[0], pm.shape[0]
     for j in range(nA):
-        pab[j] = el[eh[0] + j]
+        pab[j] = el[np.uint64(eh[0] + j)]
     for j in range(nB):
-        pab[nA + j] = ul[uh[0] + j]
+        pab[nA + j] = ul[np.uint64(uh[0] + j)]
     pm[0] = a_now
     for j in range(nM - 1):
-        pm[1 + j] = al[ah[0] + j]
+        pm[1 + j] = al[np.uint64(ah[0] + j)]
 
 
 @kernel

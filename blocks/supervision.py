@@ -102,7 +102,7 @@ def contribution(theta, x, xl, xh, delay):
     acc = 0.0
     for j in range(theta.shape[0]):
         lag = delay + j
-        acc += theta[j] * (x if lag == 0 else xl[xh[0] + lag - 1])
+        acc += theta[j] * (x if lag == 0 else xl[np.uint64(xh[0] + lag - 1)])
     return acc
 
 

@@ -50,6 +50,9 @@ def _kernel_ref(fn) -> tuple[str, str]:
     return py.__module__, py.__qualname__
 
 
+STATIC_SUM_WIDTH = 32
+"""Vector outputs up to this width enter the per-sample NaN check element by element."""
+
 CALL_ABOVE = 500
 """Update kernels with at least this many bytes of Python bytecode are called as separately
 compiled functions (``kernel.called``), compiled once per signature and cached on disk across
@@ -177,8 +180,16 @@ def generate(plan: Plan, inline: bool = True) -> tuple[str, list[str], list[tupl
     # One cheap test per sample: the sum of the outputs times 0.0 is NaN if any output is NaN or
     # Inf. A sum of large finite values can also overflow; the locating pass then finds no
     # non-finite output and the run goes on (Simulation._raise_non_finite).
-    # The terms are added as a balanced tree, so that the sum is a short dependency chain.
-    terms = [v if w == 1 else f"np.sum({v})" for v, w in widths.items()]
+    # The terms are added as a balanced tree, so that the sum is a short dependency chain; a
+    # vector up to STATIC_SUM_WIDTH wide by its elements (np.sum is a call with a serial loop).
+    terms = []
+    for v, w in widths.items():
+        if w == 1:
+            terms.append(v)
+        elif w <= STATIC_SUM_WIDTH:
+            terms += [f"{v}[{q}]" for q in range(w)]
+        else:
+            terms.append(f"np.sum({v})")
     chk = [f"chk += {_tree_sum(terms)} * 0.0"] if terms else []
 
     sig = ", ".join(["n", "k0", "LAYOUT"] + [f"P{i}, S{i}" for i in range(len(names))])
