@@ -160,6 +160,61 @@ def power_reduction_db(before: ArrayLike, after: ArrayLike) -> float:
     return float(10.0 * np.log10(np.mean(b * b) / np.mean(a * a)))
 
 
+CONVERGE_WINDOW = 1 << 14
+"""Samples of the sliding window of the running attenuation (:func:`running_attenuation_db`)."""
+
+CONVERGE_TOL_DB = 1.0
+"""Tolerance of :func:`converge_samples` around the running attenuation's final value, dB."""
+
+
+def running_attenuation_db(
+    d: np.ndarray, e: np.ndarray, window: int = CONVERGE_WINDOW
+) -> tuple[np.ndarray, np.ndarray]:
+    """The running PES power reduction over a sliding window of ``W = min(window, len(d))``::
+
+        r(k) = 10 log10( sum_{j=k-W+1}^{k} d(j)^2 / sum_{j=k-W+1}^{k} e(j)^2 ),
+        k = W-1, ..., n-1
+
+    (from cumulative sums of the squares). Returns ``(k, r(k))``.
+    """
+    d = np.asarray(d, dtype=np.float64)
+    e = np.asarray(e, dtype=np.float64)
+    if d.ndim != 1 or d.shape != e.shape or d.size == 0:
+        raise ValueError(f"d and e must be 1-D of one length, got {d.shape} and {e.shape}")
+    w = int(min(max(int(window), 1), d.size))
+    cd = np.concatenate([[0.0], np.cumsum(d * d)])
+    ce = np.concatenate([[0.0], np.cumsum(e * e)])
+    num = cd[w:] - cd[:-w]
+    den = ce[w:] - ce[:-w]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = 10.0 * np.log10(num / den)
+    return np.arange(w - 1, d.size), r
+
+
+def converge_samples(
+    samples: np.ndarray, running_db: np.ndarray, tol_db: float = CONVERGE_TOL_DB
+) -> int:
+    """The first sample after which the running attenuation stays within ``tol_db`` of its
+    final value::
+
+        r_f = r(k_last),    converge = min{ k_i : |r(k_j) - r_f| <= tol_db for all j >= i }
+
+    over the points ``(samples[i], running_db[i])`` (``samples`` increasing, e.g. from
+    :func:`running_attenuation_db`). A non-finite point counts as outside the tolerance; if
+    the final value is not finite, the answer is the last sample."""
+    k = np.asarray(samples)
+    r = np.asarray(running_db, dtype=np.float64)
+    if k.ndim != 1 or k.shape != r.shape or k.size == 0:
+        raise ValueError(f"samples and running_db must be 1-D of one length, got {k.shape}")
+    final = r[-1]
+    if not np.isfinite(final):
+        return int(k[-1])
+    with np.errstate(invalid="ignore"):
+        outside = ~(np.abs(r - final) <= tol_db)
+    bad = np.flatnonzero(outside)
+    return int(k[0] if bad.size == 0 else k[bad[-1] + 1])
+
+
 def _uniform(n_bands: int, fs: float) -> list[Band]:
     if n_bands < 1:
         raise ValueError(f"n_bands must be >= 1, got {n_bands}")
