@@ -28,7 +28,7 @@ def _band_value(p, s, level, band, w):
     line, h = s.line, s.head
     acc = H[b, 0] * w
     for j in range(1, H.shape[1]):
-        acc += H[b, j] * line[h[0] + j - 1]
+        acc += H[b, j] * line[np.uint64(h[0] + j - 1)]
     return level * acc
 
 

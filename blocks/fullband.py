@@ -36,7 +36,7 @@ def _fb_output(k, p, s, u):
     for c in range(out.shape[0]):
         acc = theta[c * n] * a
         for j in range(1, n):
-            acc += theta[c * n + j] * al[ah[0] + j - 1]
+            acc += theta[c * n + j] * al[np.uint64(ah[0] + j - 1)]
         out[c] = acc
     return (out,)
 
@@ -49,7 +49,7 @@ def _fb_regressor(p, s, u):
     for c in range(xh.shape[0]):
         phi[c * n] = u[1 + c]
         for j in range(1, n):
-            phi[c * n + j] = xl[c, xh[c] + j - 1]
+            phi[c * n + j] = xl[c, np.uint64(xh[c] + j - 1)]
 
 
 @kernel

@@ -27,15 +27,13 @@ def _regressor(s, a_now):
 
 
 @kernel
-def _refresh_theta_out(s):
-    # s.theta_out, the output theta(k-1), is a copy of s.theta refreshed only after an update
-    # changed it (s.dirty), so that a region that does not identify costs no copy. Returns
-    # nothing: compiled on its own, Numba cannot return an array that came inside the record s
-    if s.dirty[0] != 0:
-        out, theta = s.theta_out, s.theta
-        for i in range(theta.shape[0]):
-            out[i] = theta[i]
-        s.dirty[0] = 0
+def _copy_theta_out(s):
+    # s.theta_out <- s.theta, the output theta(k-1), in a buffer the update does not modify.
+    # Returns nothing: compiled on its own, Numba cannot return an array that came inside the
+    # record s
+    out, theta = s.theta_out, s.theta
+    for i in range(theta.shape[0]):
+        out[i] = theta[i]
 
 
 @kernel
@@ -54,7 +52,7 @@ def _ident_output(k, p, s, e, a):
     # s.phi and s.eps (the a-priori error) stay for the update kernel of the same sample, which
     # gets the same e and a
     s.eps[0] = _prediction_error(s, e, a)
-    _refresh_theta_out(s)
+    _copy_theta_out(s)
     return (s.theta_out, s.eps[0])
 
 
@@ -62,7 +60,6 @@ def _ident_output(k, p, s, e, a):
 def _ident_update(k, p, s, e, u, a, enable):
     if enable > 0.5:
         rls_step(s.theta, s.P, s.phi, s.eps[0], p.lam[0], p.trace_max[0], s.Pphi)
-        s.dirty[0] = 1
     line_push(s.e_line, s.e_head, e)
     line_push(s.u_line, s.u_head, u)
     line_push(s.a_line, s.a_head, a)
@@ -70,7 +67,7 @@ def _ident_update(k, p, s, e, u, a, enable):
 
 @kernel
 def _ident_theta_output(k, p, s):
-    _refresh_theta_out(s)
+    _copy_theta_out(s)
     return (s.theta_out,)
 
 
@@ -81,7 +78,6 @@ def _ident_update_lazy(k, p, s, e, u, a, enable):
     if enable > 0.5:
         eps = _prediction_error(s, e, a)
         rls_step(s.theta, s.P, s.phi, eps, p.lam[0], p.trace_max[0], s.Pphi)
-        s.dirty[0] = 1
     line_push(s.e_line, s.e_head, e)
     line_push(s.u_line, s.u_head, u)
     line_push(s.a_line, s.a_head, a)
@@ -170,7 +166,6 @@ class SubbandIdentifier(Block):
                 "n_b": np.array([self.n_b], dtype=np.int64),
                 "n_m": np.array([self.n_m], dtype=np.int64),
                 "theta_out": th.copy(),
-                "dirty": np.zeros(1, dtype=np.int64),  # theta changed since theta_out was set
                 "Pphi": np.zeros(n),
                 "eps": np.zeros(1),  # the a-priori error, output -> update
             },
@@ -196,17 +191,14 @@ class SubbandIdentifier(Block):
 def _nlms_update(k, p, s, e, u, a, enable):
     theta = s.theta
     if enable > 0.5:
-        _regressor(s, a)
+        eps = _prediction_error(s, e, a)
         phi = s.phi
-        acc = 0.0
         nrm = p.delta[0]
         for i in range(theta.shape[0]):
-            acc += theta[i] * phi[i]
             nrm += phi[i] * phi[i]
-        g = p.mu[0] * (e - acc) / nrm
+        g = p.mu[0] * eps / nrm
         for i in range(theta.shape[0]):
             theta[i] += g * phi[i]
-        s.dirty[0] = 1
     line_push(s.e_line, s.e_head, e)
     line_push(s.u_line, s.u_head, u)
     line_push(s.a_line, s.a_head, a)

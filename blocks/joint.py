@@ -52,7 +52,7 @@ def _xcorr_update(k, p, s, e, w, enable):
     if enable > 0.5:
         c[0] += e * w
         for j in range(1, c.shape[0]):
-            c[j] += e * line[head[0] + j - 1]
+            c[j] += e * line[np.uint64(head[0] + j - 1)]
         sww[0] += w * w
         s.dirty[0] = 1
     line_push(line, head, w)
@@ -116,7 +116,7 @@ def _fxref_output(k, p, s, a, g, enable):
     line, head = s.a_line, s.a_head
     acc = G[0] * a
     for j in range(1, G.shape[0]):
-        acc += G[j] * line[head[0] + j - 1]
+        acc += G[j] * line[np.uint64(head[0] + j - 1)]
     return (acc,)
 
 

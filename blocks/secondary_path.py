@@ -26,12 +26,12 @@ def _ospm_update(k, p, s, v, e, enable):
         y = 0.0
         nrm = p.delta[0]
         for j in range(D, g.shape[0]):
-            vj = v if j == 0 else vl[vh[0] + j - 1]
+            vj = v if j == 0 else vl[np.uint64(vh[0] + j - 1)]
             y += g[j] * vj
             nrm += vj * vj
         c = p.mu[0] * (e - y) / nrm
         for j in range(D, g.shape[0]):
-            vj = v if j == 0 else vl[vh[0] + j - 1]
+            vj = v if j == 0 else vl[np.uint64(vh[0] + j - 1)]
             g[j] += c * vj
     line_push(vl, vh, v)
 

@@ -87,6 +87,28 @@ def test_identifier_without_error_port_gives_the_same_theta_bit_for_bit():
     assert np.array_equal(thetas[1][held], thetas[1][held - 1])
 
 
+@pytest.mark.parametrize("error_output", [True, False])
+def test_identifier_output_shows_a_theta_set_from_outside(error_output):
+    # theta written with set_state while the region does not identify is the next output
+    n = 50
+    g = graphs.Graph(fs=FS)
+    for name in ("e", "u", "a"):
+        g.add(name, blocks.ArraySource(np.ones(n)))
+    g.add("off", blocks.Constant(0.0))
+    g.add("id", blocks.SubbandIdentifier(2, 2, 2, error_output=error_output))
+    for p in ("e", "u", "a"):
+        g.connect(p, f"id.{p}")
+    g.connect("off", "id.enable")
+    g.add("th", blocks.Probe())
+    g.connect("id.theta", "th")
+    sim = g.compile()
+    sim.run(10)
+    theta = np.arange(1.0, 7.0)
+    sim.set_state("id", "theta", theta)
+    rec = sim.run(5)["th"]
+    assert np.array_equal(rec, np.tile(theta, (5, 1)))
+
+
 def test_filtered_reference_equals_lfilter_of_the_identified_model():
     rng = np.random.default_rng(2)
     n = 2000
