@@ -479,6 +479,17 @@ def _fan_fast(n_fast: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=4)
+def _fan_servo(n_fast: int) -> np.ndarray:
+    """``_fan_fast(n_fast)[::MR_P]`` without the fast samples in between (to rounding)."""
+    out = np.zeros((n_fast - 1) // MR_P + 1)
+    for f, z, K, seed in data.FAN_TERMS:
+        mode = _strictly_proper(lti.modal([(f, z, K)]).c2d(FS_FAST))
+        out += mode.simulate_sampled(uniform_noise(seed, n_fast), MR_P)
+    out.flags.writeable = False
+    return out
+
+
+@lru_cache(maxsize=4)
 def _df_fast(n_fast: int) -> np.ndarray:
     df = _strictly_proper(_rv_filter().c2d(FS_FAST)).simulate(uniform_noise(data.RV_SEED, n_fast))
     df.flags.writeable = False
@@ -496,6 +507,15 @@ def _rv_fast(temperature: str, n_fast: int) -> np.ndarray:
     return out
 
 
+@lru_cache(maxsize=4)
+def _rv_servo(temperature: str, n_fast: int) -> np.ndarray:
+    """``_rv_fast(temperature, n_fast)[::MR_P]`` at the servo instants only (to rounding)."""
+    plant = _strictly_proper(vcm_plant(_TEMPERATURE_CASE[temperature]).c2d(FS_FAST))
+    out = plant.simulate_sampled(_df_fast(n_fast), MR_P)
+    out.flags.writeable = False
+    return out
+
+
 def benchmark_disturbances(
     case: int = 2, duration: float = data.T_SIM, keep_fast: bool = False
 ) -> BenchmarkDisturbances:
@@ -503,20 +523,26 @@ def benchmark_disturbances(
 
     The fast sequences are those of ``Function_simulation.m``: ``N = round(duration/Tsc) + 1``
     samples (1,108,801 for the benchmark's 1.1 s), seeds 1..14. The servo-rate sequences are
-    their samples at the servo instants ``n = 0, 20, 40, ...`` (55,441 for 1.1 s).
+    their samples at the servo instants ``n = 0, 20, 40, ...`` (55,441 for 1.1 s); without
+    ``keep_fast`` they are computed at those instants only
+    (:meth:`~freqsep.library.lti.DiscreteStateSpace.simulate_sampled`, equal to rounding).
     """
     case = _check_case(case)
     n_fast = int(round(float(duration) / TSC)) + 1
     if n_fast < MR_P + 1:
         raise BenchmarkError(f"duration must be at least one servo period, got {duration}")
-    rv_fast = _rv_fast(data.CASES[case][0], n_fast)
-    fan_fast = _fan_fast(n_fast)
     n_servo = (n_fast - 1) // MR_P + 1
+    temperature = data.CASES[case][0]
+    if keep_fast:
+        rv_fast, fan_fast = _rv_fast(temperature, n_fast), _fan_fast(n_fast)
+        rv_head, fan = rv_fast[::MR_P], fan_fast[::MR_P]
+    else:
+        rv_head, fan = _rv_servo(temperature, n_fast), _fan_servo(n_fast)
     return BenchmarkDisturbances(
         case=case,
         rro=rro_sequence(n_servo),
-        rv_head=np.array(rv_fast[::MR_P]),
-        fan=np.array(fan_fast[::MR_P]),
+        rv_head=np.array(rv_head),
+        fan=np.array(fan),
         rv_fast=np.array(rv_fast) if keep_fast else None,
         fan_fast=np.array(fan_fast) if keep_fast else None,
     )

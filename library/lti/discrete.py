@@ -40,6 +40,9 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["DiscreteLTI", "DiscreteTF", "DiscreteSOS", "DiscreteStateSpace"]
 
+MARKOV_DOUBLING_STATES = 16
+"""Above this many states, :meth:`DiscreteStateSpace.markov` doubles by matrix products."""
+
 
 class DiscreteLTI:
     """Common interface of the discrete-time models: ``fs`` [Hz], freqresp, simulate, to_block."""
@@ -405,6 +408,83 @@ class DiscreteStateSpace(DiscreteLTI):
         if one_d and self.n_outputs == 1:
             y = y[:, 0]
         return (y, xf) if return_state else y
+
+    def simulate_sampled(self, u: Any, factor: int) -> np.ndarray:
+        """``simulate(u)[::factor]`` from zero state, without the samples in between.
+
+        With ``R = factor`` the states at the kept instants obey the lifted recursion
+        ``x[(k+1)R] = A^R x[kR] + sum_{j<R} A^(R-1-j) B u[kR + j]``: the forcing of every
+        step is one matrix product over the reshaped input, and the recursion runs at the
+        slow rate (block by block when ``block_sizes`` is set; ``A^R`` keeps the blocks).
+        Equal to the fast recursion up to rounding.
+        """
+        R = int(factor)
+        if R < 1:
+            raise LTIError(f"simulate_sampled: factor must be a positive integer, got {factor}")
+        U, one_d = self._inputs(u, "simulate_sampled")
+        N = U.shape[0]
+        if N == 0:
+            return self.simulate(u)
+        n_out = (N - 1) // R + 1
+        ns, m = self.n_states, self.n_inputs
+        G = np.empty((R, m, ns))  # G[j] = (A^(R-1-j) B)'
+        Ak_B = self.B.copy()
+        for j in range(R - 1, -1, -1):
+            G[j] = Ak_B.T
+            Ak_B = self.A @ Ak_B
+        AR = np.linalg.matrix_power(self.A, R)
+        F = np.zeros((n_out, ns))
+        F[:-1] = U[: (n_out - 1) * R].reshape(n_out - 1, R * m) @ G.reshape(R * m, ns)
+        starts = _block_starts(self.block_sizes, ns)
+        y, _, _ = _ss_run(
+            AR, np.eye(ns), self.C, np.zeros((self.n_outputs, ns)), starts, F, np.zeros(ns), False
+        )
+        y = y + U[::R][:n_out] @ self.D.T
+        if one_d and self.n_outputs == 1:
+            y = y[:, 0]
+        return y
+
+    def markov(self, n: int) -> np.ndarray:
+        """Impulse responses ``h[k] = C A^(k-1) B`` (``h[0] = D``), shape ``(n, outputs, inputs)``.
+
+        Models of more than :data:`MARKOV_DOUBLING_STATES` states are computed by doubling,
+        ``[B, AB, ..., A^(c-1) B] -> [.., A^c B, ..., A^(2c-1) B]`` with ``A^c`` squared each
+        step: the same ``n^2`` work per sample as :meth:`simulate`, but as matrix products
+        (``O(n^3 log n_samples)`` more for the squarings). Equal to the recursion up to
+        rounding; the impulse checks of :mod:`~freqsep.library.lti.modalform` compare to
+        ``1e-8`` of the peak.
+        """
+        n = int(n)
+        if n < 1:
+            raise LTIError(f"markov: n must be a positive number of samples, got {n}")
+        p, m, ns = self.n_outputs, self.n_inputs, self.n_states
+        if ns <= MARKOV_DOUBLING_STATES:
+            H = np.empty((n, p, m))
+            for i in range(m):
+                U = np.zeros((n, m))
+                U[0, i] = 1.0
+                H[:, :, i] = self.simulate(U).reshape(n, p)
+            return H
+        H = np.empty((n, p, m))
+        H[0] = self.D
+        if n == 1:
+            return H
+        K = self.B.copy()  # columns [A^0 B, ..., A^(c-1) B], c blocks of m columns
+        P = self.A.copy()  # A^c
+        while K.shape[1] < (n - 1) * m:
+            K = np.hstack([K, P @ K])
+            P = P @ P
+        CK = self.C @ K[:, : (n - 1) * m]
+        H[1:] = CK.reshape(p, n - 1, m).transpose(1, 0, 2)
+        return H
+
+    def impulse(self, n: int) -> np.ndarray:
+        """First ``n`` samples of the impulse response: ``(n,)`` SISO, ``(n, p)`` one input,
+        else ``(n, p, m)``."""
+        H = self.markov(n)
+        if self.n_inputs > 1:
+            return H
+        return H[:, 0, 0] if self.n_outputs == 1 else H[:, :, 0]
 
     def states(self, u: Any, x0: Any = None) -> np.ndarray:
         """State trajectory ``x[k]`` for ``k = 0..n_steps-1`` (before input ``u[k]`` acts)."""

@@ -287,10 +287,11 @@ def _fast_form(m: DiscreteStateSpace) -> Simulator | None:
 
 def _reproduces_impulses(sim: Simulator, m: DiscreteStateSpace) -> bool:
     """The rule of :mod:`~freqsep.library.lti.modalform` for every input of ``m``."""
+    H = m.markov(CHECK_SAMPLES)
     for i in range(m.n_inputs):
         U = np.zeros((CHECK_SAMPLES, m.n_inputs))
         U[0, i] = 1.0
         sim.reset()
-        if not reproduces(sim._run(U), m.simulate(U)):
+        if not reproduces(sim._run(U).reshape(CHECK_SAMPLES, -1), H[:, :, i]):
             return False
     return True

@@ -272,3 +272,66 @@ def test_to_block_runs_like_the_model(kind):
     y = g.compile().run(u.size)["y"]
     ref = model.simulate(u)
     np.testing.assert_allclose(y, ref, rtol=0, atol=1e-10 * np.max(np.abs(ref)))
+
+
+# ------------------------------------------------------------ markov and sampled simulation
+
+
+def _random_system(rng, n, m, p, blocks=None):
+    if blocks is None:
+        Q = np.linalg.qr(rng.standard_normal((n, n)))[0]
+        A = Q @ np.diag(rng.uniform(-0.97, 0.97, n)) @ Q.T
+    else:
+        A = scipy.linalg.block_diag(
+            *[0.9 * np.linalg.qr(rng.standard_normal((b, b)))[0] for b in blocks]
+        )
+    return lti.DiscreteStateSpace(
+        A,
+        rng.standard_normal((n, m)),
+        rng.standard_normal((p, n)),
+        rng.standard_normal((p, m)),
+        FS,
+        blocks,
+    )
+
+
+@pytest.mark.parametrize("n_states", [5, 40])
+def test_markov_equals_the_recursion_of_a_unit_impulse_on_each_input(n_states):
+    # 40 states go through the doubling of matrix products, 5 through the recursion itself
+    sys = _random_system(np.random.default_rng(n_states), n_states, 3, 2)
+    H = sys.markov(301)
+    assert H.shape == (301, 2, 3)
+    for i in range(3):
+        U = np.zeros((301, 3))
+        U[0, i] = 1.0
+        ref = sys.simulate(U)
+        np.testing.assert_allclose(H[:, :, i], ref, rtol=0, atol=1e-12 * np.max(np.abs(ref)))
+    np.testing.assert_array_equal(H[0], sys.D)
+
+
+def test_impulse_shapes_follow_the_inputs_and_outputs():
+    rng = np.random.default_rng(3)
+    assert _random_system(rng, 30, 1, 1).impulse(7).shape == (7,)
+    assert _random_system(rng, 30, 1, 2).impulse(7).shape == (7, 2)
+    assert _random_system(rng, 30, 2, 2).impulse(7).shape == (7, 2, 2)
+    with pytest.raises(lti.LTIError, match="positive"):
+        _random_system(rng, 3, 1, 1).markov(0)
+
+
+@pytest.mark.parametrize("factor", [1, 3, 20])
+@pytest.mark.parametrize("blocks", [None, (2, 2, 3)])
+def test_simulate_sampled_equals_every_factor_th_sample_of_simulate(factor, blocks):
+    rng = np.random.default_rng(factor)
+    sys = _random_system(rng, 7, 2, 2, blocks)
+    u = rng.standard_normal((1001, 2))  # 1001 = 50 * 20 + 1: the last kept sample is the last one
+    ref = sys.simulate(u)[::factor]
+    got = sys.simulate_sampled(u, factor)
+    assert got.shape == ref.shape
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * np.max(np.abs(ref)))
+    siso = _random_system(rng, 4, 1, 1)
+    x = rng.standard_normal(998)
+    np.testing.assert_allclose(
+        siso.simulate_sampled(x, factor), siso.simulate(x)[::factor], rtol=0, atol=1e-12 * 30
+    )
+    with pytest.raises(lti.LTIError, match="factor"):
+        sys.simulate_sampled(u, 0)
