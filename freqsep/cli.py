@@ -161,6 +161,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         cfg,
         progress=not args.quiet,
         on_phase=lambda name: name in phases and say(phases[name]),
+        inline=args.inline,
         **extra,
     )
     t0 = time.perf_counter()
@@ -210,6 +211,7 @@ def _summary(m: dict[str, Any], spec) -> None:
                 for k in ("build", "compile", "signal", "simulation", "evaluation", "figure")
             ),
         ),
+        ("kernels", f"{m.get('kernels', '?')} (--inline / --no-inline)"),
     ]
     print(f"\n{spec.name}: FREQ_SEPA results\n" + _table(rows))
     if m.get("regions"):
@@ -504,6 +506,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--save-signals",
         action="store_true",
         help="also write DIR/signals.npz (a, d, e, u_<actuator>, fs, eval_start)",
+    )
+    r.add_argument(
+        "--inline",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="--inline compiles the loop with the kernels inlined (the fastest loop, about 1 min "
+        "per new structure on 2 cores), --no-inline calls them (about 20 s, a loop 1.6-1.8x "
+        "slower). Default: inlined if already compiled in the cache or for runs of 1e7 samples "
+        "or more, else called (FREQSEP_INLINE=1/0 sets it too)",
     )
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)

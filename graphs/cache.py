@@ -150,6 +150,31 @@ def entry_source(source: str) -> str:
     return source + f"\n# freqsep graph cache entry: numba {version}, kernels {h.hexdigest()}\n"
 
 
+COMPILED_SUFFIX = ".compiled"
+"""An entry ``fsgraph_<hash>.py`` whose loop has run once (Numba compiled it into its cache)
+has an empty ``fsgraph_<hash>.compiled`` beside it: a hint for callers choosing a compile mode,
+never read as code."""
+
+
+def entry_compiled(text: Callable[[bool], str]) -> bool:
+    """True when the entry of ``text(True)`` is in the cache folder and its loop has run."""
+    folder = cache_dir()
+    if folder is None:
+        return False
+    name = entry_name(entry_source(text(True)))
+    return (folder / f"{name}{COMPILED_SUFFIX}").is_file()
+
+
+def mark_compiled(path: Path | None) -> None:
+    """Record that the loop of the entry at ``path`` has run (see :data:`COMPILED_SUFFIX`)."""
+    if path is None:
+        return
+    marker = path.with_suffix(COMPILED_SUFFIX)
+    if not marker.exists():
+        with contextlib.suppress(OSError):  # only a hint: a read-only folder loses nothing
+            _write_atomic(marker, b"")
+
+
 def entry_name(content: str | bytes) -> str:
     """Module name (and file stem) of the entry with this content."""
     data = content.encode() if isinstance(content, str) else content

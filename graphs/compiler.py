@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .cache import load_graph_module, module_in_memory
+from .cache import entry_compiled, load_graph_module, module_in_memory
 from .validation import Plan
 
 _KERNEL_HEADER = "import numpy as np\nfrom numba import njit\nfrom importlib import import_module\n"
@@ -49,9 +49,6 @@ def _kernel_ref(fn) -> tuple[str, str]:
     py = getattr(fn, "py_func", fn)
     return py.__module__, py.__qualname__
 
-
-STATIC_SUM_WIDTH = 32
-"""Vector outputs up to this width enter the per-sample NaN check element by element."""
 
 CALL_ABOVE = 500
 """Update kernels with at least this many bytes of Python bytecode are called as separately
@@ -180,17 +177,18 @@ def generate(plan: Plan, inline: bool = True) -> tuple[str, list[str], list[tupl
     # One cheap test per sample: the sum of the outputs times 0.0 is NaN if any output is NaN or
     # Inf. A sum of large finite values can also overflow; the locating pass then finds no
     # non-finite output and the run goes on (Simulation._raise_non_finite).
-    # The terms are added as a balanced tree, so that the sum is a short dependency chain; a
-    # vector up to STATIC_SUM_WIDTH wide by its elements (np.sum is a call with a serial loop).
-    terms = []
+    # The terms are added as a balanced tree, so that the sum is a short dependency chain; each
+    # vector by an inline loop of its own over its runtime length (np.sum is a call), so that
+    # no width enters the source.
+    terms, chk = [], []
     for v, w in widths.items():
         if w == 1:
             terms.append(v)
-        elif w <= STATIC_SUM_WIDTH:
-            terms += [f"{v}[{q}]" for q in range(w)]
         else:
-            terms.append(f"np.sum({v})")
-    chk = [f"chk += {_tree_sum(terms)} * 0.0"] if terms else []
+            chk += [f"c_{v} = 0.0", f"for q in range({v}.shape[0]):", f"    c_{v} += {v}[q]"]
+            terms.append(f"c_{v}")
+    if terms:
+        chk.append(f"chk += {_tree_sum(terms)} * 0.0")
 
     sig = ", ".join(["n", "k0", "LAYOUT"] + [f"P{i}, S{i}" for i in range(len(names))])
 
@@ -255,6 +253,25 @@ def structure_key(plan: Plan, inline: bool | None = None) -> str:
     return hashlib.sha256(source.encode()).hexdigest()[:16]
 
 
+def _module_text(source: str, on_disk: bool) -> str:
+    """The graph module: the kernel header, the two decorators, then ``source``."""
+    return (
+        _KERNEL_HEADER
+        + f"from {__package__}.noalias import NoAliasCompiler\n"
+        + f"GRAPH_JIT = njit(cache={on_disk}, _nrt=False, no_cfunc_wrapper=True)\n"
+        + f"GRAPH_JIT_NOALIAS = njit(cache={on_disk}, _nrt=False, no_cfunc_wrapper=True, "
+        + "pipeline_class=NoAliasCompiler)\n\n"
+        + source
+    )
+
+
+def compiled_in_cache(plan: Plan, inline: bool) -> bool:
+    """True when the loop :func:`compile_plan` would build for ``plan`` (in mode ``inline``)
+    has already been compiled into the per-user cache, so it loads in about a second."""
+    source = generate(plan, inline)[0]
+    return entry_compiled(lambda on_disk: _module_text(source, on_disk))
+
+
 def compile_plan(
     plan: Plan, *, debug: bool = False, cache: bool = True, inline: bool | None = None
 ) -> CompiledGraph:
@@ -282,14 +299,7 @@ def compile_plan(
         )
 
     def text(on_disk: bool) -> str:
-        return (
-            _KERNEL_HEADER
-            + f"from {__package__}.noalias import NoAliasCompiler\n"
-            + f"GRAPH_JIT = njit(cache={on_disk}, _nrt=False, no_cfunc_wrapper=True)\n"
-            + f"GRAPH_JIT_NOALIAS = njit(cache={on_disk}, _nrt=False, no_cfunc_wrapper=True, "
-            + "pipeline_class=NoAliasCompiler)\n\n"
-            + source
-        )
+        return _module_text(source, on_disk)
 
     if cache:  # the per-user cache folder, or in memory if it is not usable (see graphs.cache)
         module, path = load_graph_module(text)

@@ -37,6 +37,13 @@ class Graph(Diagram):
         """
         return Simulation(self, debug=debug, cache=cache, chunk=chunk, inline=inline)
 
+    def compiled_in_cache(self, inline: bool) -> bool:
+        """True when this graph's loop (kernels inlined or called) is compiled in the per-user
+        cache already (:func:`~freqsep.graphs.compiler.compiled_in_cache`)."""
+        from .compiler import compiled_in_cache
+
+        return compiled_in_cache(validate(self), inline)
+
     def structure_key(self, inline: bool | None = None) -> str:
         """Digest of the compiled loop this graph needs: graphs with equal keys compile once
         (:func:`~freqsep.graphs.compiler.structure_key`)."""

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..blocks.base import Block
 from ..blocks.records import record
+from .cache import mark_compiled
 from .compiler import compile_plan, packed_layout
 from .errors import GraphError, NonFiniteError
 from .noalias import overlapping
@@ -42,6 +43,7 @@ class Simulation:
         self.debug = debug
         self.chunk = max(int(chunk), 1)
         self._compiled = compile_plan(self.plan, debug=debug, cache=cache, inline=inline)
+        self._marked = self._compiled.path is None
         self._layout = packed_layout(self.plan)[1]
         self.order: list[str] = self._compiled.block_names
         self.blocks: dict[str, Block] = {n: self.plan.blocks[n] for n in self.order}
@@ -113,6 +115,11 @@ class Simulation:
         loop = self._compiled.run_aliased if overlapping(args) else self._compiled.run
         if n == 0:
             loop(0, self.k, *args)  # compiles (or loads from the cache)
+        if not self._marked and loop is self._compiled.run:
+            if n > 0:
+                loop(0, self.k, *args)
+            mark_compiled(self._compiled.path)
+            self._marked = True
         report = progress_printer(n) if progress is True else (progress or None)
         start = self.k
         t0 = time.perf_counter()

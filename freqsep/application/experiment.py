@@ -27,6 +27,7 @@ METRICS_SCHEMA = {
     "fs": "sample rate [Hz]",
     "samples": "samples simulated",
     "samples_per_second": "simulation throughput (samples / simulation_seconds)",
+    "kernels": "'inlined' into the loop or 'called' from it (the compile mode, see --inline)",
     "build_seconds": "building the graph (bank design, models as blocks), alone",
     "compile_seconds": "kernel compilation (or loading it from the cache), alone",
     "signal_seconds": "generating the scenario's signals, alone",
@@ -143,6 +144,36 @@ CHUNK = 262_144
 """Samples per streamed chunk: signals, simulation and evaluation advance chunk by chunk."""
 
 
+AUTO_INLINE_SAMPLES = 10_000_000
+"""Runs at least this long compile the inlined loop when it is not cached yet (see
+:func:`choose_inline`)."""
+
+
+def choose_inline(graph: Any, n_samples: int, inline: bool | None = None) -> bool:
+    """The compile mode of a run of ``n_samples``: ``inline`` if given, else ``FREQSEP_INLINE``
+    if set, else automatic.
+
+    Automatic: the inlined loop (the fastest: about 1.2x the hand-fused kernel) when it is
+    compiled in the cache already, or when the run has at least :data:`AUTO_INLINE_SAMPLES`
+    samples; otherwise the kernels are called. Measured on the 2-core machine, from an empty
+    cache: the paper graph compiles in 20 s with called kernels against 58 s inlined, and its
+    called loop is about 1.6-1.8x slower (builtin: 3.9 against 2.1 s for 2e6 samples), so the
+    inlined compile pays for itself within one run only from about 2e7-4e7 samples; the
+    threshold is lower because a compiled inlined loop serves every later run of its structure.
+    """
+    import os
+
+    from ..graphs.compiler import INLINE_ENV, default_inline
+
+    if inline is not None:
+        return bool(inline)
+    if os.environ.get(INLINE_ENV, "").strip():
+        return default_inline()
+    if graph.compiled_in_cache(True):
+        return True
+    return n_samples >= AUTO_INLINE_SAMPLES
+
+
 def run_experiment(
     config: RunConfig,
     *,
@@ -155,8 +186,8 @@ def run_experiment(
 ) -> ExperimentResult:
     """Simulate ``config`` and (by default) evaluate it against the true models.
 
-    ``inline``: the graph's compile mode (:func:`freqsep.graphs.compiler.compile_plan`;
-    ``None``: its default, ``FREQSEP_INLINE``).
+    ``inline``: the graph's compile mode (``True`` inlined, ``False`` called, ``None``
+    automatic: :func:`choose_inline`; see :func:`freqsep.graphs.compiler.compile_plan`).
 
     ``save_signals``: path of a ``signals.npz`` to write (see :data:`SAVED_SIGNALS`), chunk
     by chunk, so memory stays flat; ``None`` (default) saves nothing.
@@ -181,6 +212,7 @@ def run_experiment(
     built = frequency_separation(spec)
     timings["build"] = time.perf_counter() - t0
     t0 = time.perf_counter()
+    inline = choose_inline(built.graph, n, inline)
     sim = built.graph.compile(inline=inline)
     sim.run(0)  # compile (or load from the cache) outside the timed run
     timings["compile"] = time.perf_counter() - t0
@@ -261,6 +293,7 @@ def run_experiment(
         "fs": spec.fs,
         "samples": n,
         "samples_per_second": n / max(timings["simulation"], 1e-12),
+        "kernels": "inlined" if inline else "called",
         "schedule": {"done_at": done, "events": events.tolist()},
         "supervisor": supervisor_report(sim, n_reg),
     }

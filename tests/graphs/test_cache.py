@@ -35,6 +35,8 @@ g.add("w", blocks.ArraySource(x))
 g.add("H", blocks.IIR.from_tf(b, a))
 g.add("y", blocks.Probe())
 g.chain("w", "H", "y")
+from freqsep.graphs.compiler import default_inline
+before = g.compiled_in_cache(default_inline())
 sim = g.compile()
 y = sim.run(len(x))["y"]
 ref = signal.lfilter(b, a, x)
@@ -43,6 +45,9 @@ print(json.dumps({
     "path": None if sim._compiled.path is None else str(sim._compiled.path),
     "digest": __import__("hashlib").sha256(np.ascontiguousarray(y).tobytes()).hexdigest(),
     "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR"),
+    "compiled_before": before,
+    "compiled_after": g.compiled_in_cache(default_inline()),
+    "other_mode_after": g.compiled_in_cache(not default_inline()),
 }))
 """
 
@@ -191,9 +196,15 @@ def test_two_processes_compiling_into_one_empty_cache_agree(tmp_path, tmpdir_emp
     (a, err_a), (b, err_b) = results
     assert not _lines(err_a + err_b, "freqsep:"), err_a + err_b
     assert a["digest"] == b["digest"] and a["path"] == b["path"]
-    assert [p.name for p in (cache / "graphs").iterdir()] == [Path(a["path"]).name]  # no .tmp
+    entry = Path(a["path"])
+    names = sorted(p.name for p in (cache / "graphs").iterdir())  # no .tmp left behind
+    assert names == sorted([entry.name, entry.stem + ".compiled"])
     third, _ = _run(_env(cache, tmpdir_empty))
     assert third["digest"] == a["digest"]
+    # the marker says the loop is compiled (what `freqsep run` reads to choose a compile mode),
+    # for this mode only
+    assert not a["compiled_before"] and not b["compiled_before"]
+    assert a["compiled_after"] and third["compiled_before"] and not third["other_mode_after"]
 
 
 def test_no_shared_fixed_fallback_path_in_the_sources():
