@@ -201,7 +201,11 @@ def _check_no_input_mutation(block: blocks.Block, n: int, seed: int) -> None:
     rng = np.random.default_rng(seed + 1)
     params = {k: v.copy() for k, v in block.params.items()}
     state = {k: v.copy() for k, v in block.state.items()}
+    before_prepare = dict(params)
     block.prepare(n, 0, params, state, {})
+    # parameters that prepare did not replace are constant: the simulation shares them
+    # across runs and resets without copying
+    constant = {k: v.copy() for k, v in params.items() if before_prepare.get(k) is v}
     p, s = record(params), record(state)
     widths = getattr(block, "input_widths", {})
     for k in range(n):
@@ -215,6 +219,14 @@ def _check_no_input_mutation(block: blocks.Block, n: int, seed: int) -> None:
             if fn is None:
                 continue
             fn.py_func(*_call_args(block, k, p, s, values, ft_only))  # plain Python
+            for name, v in constant.items():
+                if not np.array_equal(params[name], v, equal_nan=True):
+                    raise _fail(
+                        block,
+                        f"{role} '{fn.py_func.__qualname__}' wrote into its parameter '{name}' "
+                        f"at sample {k}; parameters are constant data (keep what changes in "
+                        "state, or give each run its own buffer in prepare)",
+                    )
             for name, v in values.items():
                 if not np.array_equal(np.asarray(v), copies[name]):
                     raise _fail(

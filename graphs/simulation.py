@@ -47,6 +47,12 @@ class Simulation:
         self._layout = packed_layout(self.plan)[1]
         self.order: list[str] = self._compiled.block_names
         self.blocks: dict[str, Block] = {n: self.plan.blocks[n] for n in self.order}
+        # the simulation's own copy of the parameters, made once: kernels never write them
+        # (prepare and feed replace entries, e.g. a probe's record), so reset() restores the
+        # entries without copying the arrays again (an ArraySource's data can be the whole run)
+        self._initial_params = {
+            n: {k: v.copy() for k, v in b.params.items()} for n, b in self.blocks.items()
+        }
         self.reset()
         self.build_seconds = time.perf_counter() - t0
         self.run_seconds = 0.0
@@ -56,9 +62,7 @@ class Simulation:
     def reset(self) -> None:
         """Restore every block's initial state and parameters; time back to sample 0."""
         self.k = 0
-        self._params = {
-            n: {k: v.copy() for k, v in b.params.items()} for n, b in self.blocks.items()
-        }
+        self._params = {n: dict(p) for n, p in self._initial_params.items()}
         self._state = {n: {k: v.copy() for k, v in b.state.items()} for n, b in self.blocks.items()}
         self._runtime: dict[str, dict] = {n: {} for n in self.blocks}
 

@@ -72,6 +72,22 @@ class Clobber(Block):
 
 
 @kernel
+def _drift_update(k, p, s, u):
+    p.gain[0] += u  # breaks the contract: parameters are constant
+
+
+class Drifter(Block):
+    """Breaks the contract: its update kernel changes a parameter."""
+
+    update_kernel = _drift_update
+
+    def __init__(self) -> None:
+        super().__init__(
+            inputs=[Port("in", 1, feedthrough=False)], params={"gain": np.ones(1)}, state={}
+        )
+
+
+@kernel
 def _count_output(k, p, s):
     return (float(k % p.period[0]),)
 
@@ -108,6 +124,30 @@ def test_check_block_rejects_writing_into_an_input_and_names_block_and_kernel():
         check_block(Clobber)
     msg = str(err.value)
     assert "Clobber" in msg and "update_kernel '_clobber_update'" in msg and "'in'" in msg
+
+
+def test_check_block_rejects_writing_into_a_parameter_and_names_it():
+    # the simulation resets without copying parameters, so a kernel that changes one would
+    # carry it over into the next run
+    with pytest.raises(ContractError) as err:
+        check_block(Drifter)
+    msg = str(err.value)
+    assert "Drifter" in msg and "'_drift_update'" in msg and "parameter 'gain'" in msg
+
+
+def test_reset_restores_parameters_that_a_run_replaced():
+    x = np.arange(10.0)
+    g = graphs.Graph(fs=41_760.0)
+    g.add("x", blocks.ArraySource(x))
+    g.add("y", blocks.Probe())
+    g.connect("x", "y")
+    sim = g.compile()
+    first = sim.run(4)["y"]
+    sim.reset()
+    sim.run(2, {"x": np.array([7.0, 8.0])})  # streamed data replaces the source's entry
+    sim.reset()
+    np.testing.assert_array_equal(sim.run(4)["y"], first)
+    np.testing.assert_array_equal(first, x[:4])
 
 
 def test_check_block_rejects_a_kernel_signature_that_does_not_match_the_ports():
