@@ -195,6 +195,25 @@ class Block:
         Raise :class:`BlockError` (or ``ValueError``) if the block cannot provide ``n`` samples.
         """
 
+    def non_finite(
+        self,
+        params: dict[str, np.ndarray],
+        state: dict[str, np.ndarray],
+        runtime: dict,
+        k: int,
+    ) -> str | None:
+        """The name of a result this block holds that is not finite (NaN or Inf), else ``None``.
+
+        Called after every chunk of a run (``k``: samples simulated so far), so that a NaN
+        that reaches a state or a recorded result stops the run even where no scalar output
+        shows it. The default checks every floating-point state array; a block whose results
+        live elsewhere (a probe's record) checks those too.
+        """
+        for key, v in state.items():
+            if v.dtype.kind == "f" and not np.isfinite(v).all():
+                return f"state '{key}'"
+        return None
+
     def feed(
         self, data: np.ndarray, k0: int, params: dict[str, np.ndarray], state: dict[str, np.ndarray]
     ) -> None:

@@ -82,6 +82,21 @@ class Probe(Block):
         params["first"] = np.array([k0], dtype=np.int64)
         state["countdown"][0] = first * dec - k0
         state["index"][0] = 0
+        runtime["checked"] = 0
+
+    def non_finite(self, params, state, runtime, k) -> str | None:
+        """A vector record's rows written since the last check (and the state) must be finite
+        (a scalar input is an output the loop checks at every sample)."""
+        if self.width == 1:
+            return super().non_finite(params, state, runtime, k)
+        rec = params["record"]
+        rows = k - int(params["first"][0]) if self.decimation == 1 else int(state["index"][0])
+        rows = min(max(rows, 0), rec.shape[0])
+        done = runtime.get("checked", 0)
+        runtime["checked"] = rows
+        if rows > done and not np.isfinite(rec[done:rows]).all():
+            return "record"
+        return super().non_finite(params, state, runtime, k)
 
     def result(self, params, state, runtime) -> np.ndarray:
         return params["record"]

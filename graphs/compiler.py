@@ -174,21 +174,16 @@ def generate(plan: Plan, inline: bool = True) -> tuple[str, list[str], list[tupl
         big = len(getattr(fn, "py_func", fn).__code__.co_code) >= CALL_ABOVE
         upd_lines.append(f"{callee(fn, big or not inline)}({args})")
 
-    # One cheap test per sample: the sum of the outputs times 0.0 is NaN if any output is NaN or
-    # Inf. A sum of large finite values can also overflow; the locating pass then finds no
+    # One cheap test per sample: the sum of the scalar outputs times 0.0 is NaN if any of them
+    # is NaN or Inf, added as a balanced tree (a short dependency chain). Vector outputs are not
+    # in it: any loop over them in the sample loop cost the paper's loop 10-12 % (inline loops
+    # over their runtime length; unrolled sums would put the widths into the source). Where
+    # they matter -- in a state, a record or a scalar output -- Simulation checks them after
+    # each chunk (Block.non_finite), and the locating pass checks every output at every sample.
+    # A sum of large finite values can also overflow; the locating pass then finds no
     # non-finite output and the run goes on (Simulation._raise_non_finite).
-    # The terms are added as a balanced tree, so that the sum is a short dependency chain; each
-    # vector by an inline loop of its own over its runtime length (np.sum is a call), so that
-    # no width enters the source.
-    terms, chk = [], []
-    for v, w in widths.items():
-        if w == 1:
-            terms.append(v)
-        else:
-            chk += [f"c_{v} = 0.0", f"for q in range({v}.shape[0]):", f"    c_{v} += {v}[q]"]
-            terms.append(f"c_{v}")
-    if terms:
-        chk.append(f"chk += {_tree_sum(terms)} * 0.0")
+    terms = [v for v, w in widths.items() if w == 1]
+    chk = [f"chk += {_tree_sum(terms)} * 0.0"] if terms else []
 
     sig = ", ".join(["n", "k0", "LAYOUT"] + [f"P{i}, S{i}" for i in range(len(names))])
 

@@ -131,9 +131,12 @@ class Simulation:
             m = min(self.chunk, start + n - self.k)
             snapshot = {b: {k: v.copy() for k, v in s.items()} for b, s in self._state.items()}
             chk = loop(m, self.k, *args)
-            if chk != 0.0:
+            held = self._non_finite_result(self.k + m) if chk == 0.0 else None
+            if chk != 0.0 or held is not None:
                 self._restore(snapshot)
                 self._raise_non_finite(m, args)  # returns if every output was finite
+                if held is not None:
+                    self._raise_non_finite_result(held, m)
             self.k += m
             if report:
                 report(self.k - start, n)
@@ -180,6 +183,28 @@ class Simulation:
             f"sample {self.k}). Check the block's parameters and inputs, or reset().",
             block=name,
             port=port,
+            sample=self.k,
+        )
+
+    def _non_finite_result(self, k: int) -> tuple[str, str] | None:
+        """(block, what) of the first block holding a non-finite state or record, or ``None``."""
+        for name, blk in self.blocks.items():
+            what = blk.non_finite(self._params[name], self._state[name], self._runtime[name], k)
+            if what is not None:
+                return name, what
+        return None
+
+    def _raise_non_finite_result(self, held: tuple[str, str], m: int) -> None:
+        name, what = held
+        blk = self.blocks[name]
+        first = self.k
+        self.k += m
+        raise NonFiniteError(
+            f"block '{name}' ({blk.kind}): its {what} became non-finite (NaN or Inf) during "
+            f"samples {first}..{self.k - 1}, though no scalar output was; the simulation stopped "
+            f"at sample {self.k}. Check the block's parameters and inputs, or reset().",
+            block=name,
+            port=None,
             sample=self.k,
         )
 

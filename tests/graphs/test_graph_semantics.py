@@ -211,6 +211,58 @@ def test_non_finite_vector_output_is_located():
         g2.compile().run(10)
 
 
+@pytest.mark.parametrize("decimation", [1, 3])
+def test_a_nan_in_a_recorded_vector_is_located_at_its_sample(decimation):
+    # vector outputs are not in the per-sample sum: the probe's record catches this one after
+    # the chunk, and the locating pass names the sample
+    x = np.ones((300, 3))
+    x[123, 1] = 1e10  # times 1e300: Inf at sample 123 only
+    g = graphs.Graph(fs=FS)
+    g.add("w", blocks.ArraySource(x))
+    g.add("k", blocks.Gain(1e300 * np.eye(3)))
+    g.add("p", blocks.Probe(decimation=decimation))
+    g.chain("w", "k", "p")
+    with pytest.raises(graphs.NonFiniteError, match=r"block 'k' \(Gain\).*'out' at sample 123"):
+        g.compile(chunk=64).run(300)
+
+
+@blocks.kernel
+def _poison_update(k, p, s, u):
+    s.acc[0] += u
+    if k == 150:
+        s.hidden[0] = np.nan  # reaches no output
+
+
+class _Poisoned(blocks.Block):
+    update_kernel = _poison_update
+
+    def __init__(self):
+        super().__init__(
+            inputs=[blocks.Port("in", 1, feedthrough=False)],
+            state={"acc": np.zeros(1), "hidden": np.zeros(1)},
+        )
+
+
+def test_a_nan_held_only_in_a_state_stops_the_run_naming_block_and_state():
+    g = graphs.Graph(fs=FS)
+    g.add("w", blocks.ArraySource(np.ones(400)))
+    g.add("sink", _Poisoned())
+    g.connect("w", "sink")
+    sim = g.compile(chunk=100)
+    with pytest.raises(graphs.NonFiniteError, match=r"block 'sink'.*state 'hidden'.*100\.\.199"):
+        sim.run(400)
+    assert sim.samples == 200
+
+
+def test_a_finite_run_with_vector_outputs_is_not_stopped():
+    x = np.random.default_rng(4).standard_normal((500, 4))
+    g = graphs.Graph(fs=FS)
+    g.add("w", blocks.ArraySource(x))
+    g.add("p", blocks.Probe())
+    g.connect("w", "p")
+    np.testing.assert_array_equal(g.compile(chunk=77).run(500)["p"], x)
+
+
 def test_run_zero_compiles_without_advancing():
     sim = feedback_graph(np.ones(10), [0.0, 0.5], [1.0, -0.5], 0.5).compile()
     assert sim.run(0)["y"].shape == (0,)
