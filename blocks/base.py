@@ -44,7 +44,16 @@ that the graph compiler can import them by name and Numba can cache them.
 :func:`freqsep.testing.check_block` checks a block against this contract.
 
 A block that produces a result for :meth:`Simulation.run` (a sink such as ``Probe``) returns it
-from :meth:`Block.result`; ``prepare`` may allocate the buffer its kernel writes into.
+from :meth:`Block.result`; ``prepare`` may allocate the buffer its kernel writes into. Kernels
+never write into ``params`` otherwise: the simulation copies them once and shares them across
+runs and resets.
+
+Non-finite values: the loop checks every scalar output at every sample; after each chunk the
+simulation asks every block :meth:`Block.non_finite` (by default: are all floating-point state
+arrays finite; a Probe of a vector also checks its new record rows). Either way a NaN or Inf
+stops the run at the output and sample where it first appeared (a rerun of the chunk checks
+every output at every sample), or, if it reached only a state, names the block and the state.
+State arrays are therefore finite by contract.
 """
 
 from __future__ import annotations
