@@ -81,10 +81,26 @@ def _verdict(p, s, theta):
 
 
 @kernel
+def _xref_b_only(s, th):
+    # x(k) = sum_j thB_j a(k-j), j >= 1: the model's numerator as an FIR (always stable)
+    al, ah = s.a_line, s.a_head
+    n_a, n_b = s.n_a[0], s.n_b[0]
+    acc = 0.0
+    for j in range(n_b):
+        acc += th[n_a + j] * al[np.uint64(ah[0] + j)]
+    return acc
+
+
+@kernel
 def _xref_output(k, p, s, theta):
     # the identifier's model if its poles lie inside radius p.radius, else the last one that did;
     # the verdict and x(k) are kept in s.pending for the update kernel of the same sample, which
     # gets the same theta (so the Schur-Cohn test and the filter run once per sample)
+    if p.b_only[0] > 0.5:
+        x = _xref_b_only(s, theta)
+        s.pending[0] = x
+        s.pending[1] = 0.0
+        return (x,)
     verdict = _verdict(p, s, theta)
     x = _xref_value(s, theta) if verdict < 2 else _xref_value(s, s.model)
     s.pending[0] = x
@@ -117,7 +133,9 @@ class FilteredReference(Block):
     (initially theta = 0: x = 0) and counts the samples it rejected (state ``rejected``).
     Rejecting the update, rather than reflecting the offending roots, keeps the model the
     identifier actually fitted, and costs one Schur-Cohn test (about n_a^2 operations) per
-    sample.
+    sample. ``b_only=True`` filters through the numerator alone, ``x_i(k) = sum_j theta_B,j
+    a_i(k-j)`` (an FIR, stable for any theta: the authors' MATLAB prototype does this); the
+    README's "Safety" section compares the two on the robustness cases.
 
     Ports: inputs ``a`` (a_i, no feedthrough), ``theta`` (width nA+nB+nM, feedthrough);
     output ``x``.
@@ -133,8 +151,12 @@ class FilteredReference(Block):
         n_m: int = 6,
         *,
         max_pole_radius: float = MAX_POLE_RADIUS,
+        b_only: bool = False,
         fs=None,
     ) -> None:
+        if not isinstance(b_only, (bool, np.bool_)):
+            raise fail(self, "b_only", "true or false", b_only)
+        self.b_only = bool(b_only)
         self.n_a = whole(self, "n_a", n_a, 1)
         self.n_b = whole(self, "n_b", n_b, 1)
         self.n_m = whole(self, "n_m", n_m, 1)
@@ -161,7 +183,10 @@ class FilteredReference(Block):
                 "rejected": np.zeros(1, dtype=np.int64),
                 "pending": np.zeros(2),  # x(k) and the verdict on theta, output -> update
             },
-            params={"radius": np.array([radius])},
+            params={
+                "radius": np.array([radius]),
+                "b_only": np.array([1.0 if self.b_only else 0.0]),
+            },
             fs=fs,
         )
 

@@ -459,6 +459,12 @@ VARIANTS = {
             lambda r, i, spec, **kw: blocks.FilteredReference(r.n_a, r.n_b, r.n_m, **kw),
             "FilteredReference x_i = R_hat_i a_i (parameter max_pole_radius)",
         ),
+        "b_only": (
+            lambda r, i, spec, **kw: blocks.FilteredReference(
+                r.n_a, r.n_b, r.n_m, b_only=True, **kw
+            ),
+            "FilteredReference through B_hat_i alone, x_i = B_hat_i a_i (an FIR)",
+        ),
     },
     "controller": {
         "rls": (_rls_controller, "FxRLSController (lambda_q, p0_q, trace_max)"),

@@ -103,6 +103,12 @@ FEEDFORWARD_CASES = {
         None,
         1,
     ),
+    "filtered_reference_b_only": (
+        lambda: blocks.FilteredReference(2, 3, 2, b_only=True),
+        {"a": _x(N, 4), "theta": _stable_theta(2, 3, 2, 5)},
+        None,
+        1,
+    ),
     "fxrls": (
         lambda: blocks.FxRLSController(3, lam=0.99),
         _ctrl_inputs(6),

@@ -44,3 +44,32 @@ def test_without_the_check_the_same_input_diverges():
     a = np.random.default_rng(1).standard_normal(600)
     x = signal.lfilter([0.0, 0.3, 0.1], [1.0, 0.0, -(1.02**2)], a)
     assert np.max(np.abs(x[-50:])) > 1e4 * np.max(np.abs(x[:50]))
+
+
+def test_b_only_filters_through_the_numerator_alone_whatever_the_poles():
+    n_a, n_b, n_m = 2, 2, 1
+    stable = np.array([1.2, -0.5, 0.3, 0.1, 0.0])
+    unstable = np.array([0.0, 1.02**2, -0.4, 0.2, 0.7])
+    n = 600
+    theta = np.tile(stable, (n, 1))
+    theta[300:] = unstable
+    a = np.random.default_rng(2).standard_normal(n)
+    blk = blocks.FilteredReference(n_a, n_b, n_m, b_only=True)
+    out = run_block(blk, {"a": a, "theta": theta}, n)["x"]
+    # x(k) = thB_1(k-1) a(k-1) + thB_2(k-1) a(k-2): theta enters a priori, B terms only
+    ref = np.zeros(n)
+    for k in range(n):
+        for j, lag in enumerate((1, 2)):
+            if k - lag >= 0:
+                ref[k] += theta[k, n_a + j] * a[k - lag]
+    np.testing.assert_allclose(out, ref, rtol=1e-13, atol=1e-13)
+    assert np.all(np.isfinite(out))
+
+
+def test_b_only_is_a_variant_by_name():
+    from freqsep.application.builder import variant
+    from freqsep.application.config import default_config
+
+    spec = default_config({"regions.blocks.reference": "b_only"}).spec
+    assert isinstance(spec.blocks["reference"], variant)
+    assert spec.blocks["reference"].kind == "b_only"
