@@ -64,7 +64,6 @@ from ..library.evaluation import (
     converge_samples,
     running_attenuation_db,
 )
-from ..library.scenario import signal_stream
 from .config import (
     BUILTIN,
     ConfigError,
@@ -77,6 +76,7 @@ from .config import (
     from_table,
     read_toml,
 )
+from .experiment import scenario_stream
 
 __all__ = [
     "ALGORITHMS",
@@ -297,8 +297,7 @@ def _signals(cfg: RunConfig, chunk: int) -> tuple[np.ndarray, np.ndarray]:
     run_experiment` draws them (the same stream, prepared, read in the same chunks)."""
     spec = cfg.spec
     n = int(spec.samples)
-    stream = signal_stream(spec.vibration, spec.P, spec.S_D, n, spec.fs, spec.seed)
-    stream.prepare()
+    stream = scenario_stream(spec)
     a, d = np.empty(n), np.empty(n)
     k = 0
     while k < n:

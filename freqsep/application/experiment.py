@@ -144,6 +144,21 @@ CHUNK = 262_144
 """Samples per streamed chunk: signals, simulation and evaluation advance chunk by chunk."""
 
 
+def scenario_stream(spec: Any):
+    """The run's signal stream (:func:`~freqsep.library.scenario.signal_stream`), prepared.
+
+    The whole-run normalisations (each vibration component's std, then the PES noise's from
+    ``std(P vib)``) take one streaming pass each, combining per-chunk statistics (Chan, Golub
+    and LeVeque; ``exact_std=False``): within a few 1e-16 of ``np.std`` of the whole signal,
+    where the bit-exact two-pass form would generate the vibration five times instead of three
+    (1.6 of the paper config's 1.85 s of signals went to these passes)."""
+    stream = signal_stream(
+        spec.vibration, spec.P, spec.S_D, int(spec.samples), spec.fs, spec.seed, exact_std=False
+    )
+    stream.prepare()
+    return stream
+
+
 AUTO_INLINE_SAMPLES = 10_000_000
 """Runs at least this long compile the inlined loop when it is not cached yet (see
 :func:`choose_inline`)."""
@@ -203,8 +218,7 @@ def run_experiment(
     timings = dict.fromkeys(("build", "compile", "signal", "simulation", "evaluation"), 0.0)
     phase("signals")
     t0 = time.perf_counter()
-    stream = signal_stream(spec.vibration, spec.P, spec.S_D, n, spec.fs, spec.seed)
-    stream.prepare()  # the whole-run normalisations, by streaming passes
+    stream = scenario_stream(spec)
     timings["signal"] += time.perf_counter() - t0
 
     phase("compile")
