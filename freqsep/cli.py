@@ -143,6 +143,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .application.notes import NOTES_SCHEMA, strict_metrics
 
     cfg = _load(args)
+    if cfg.algorithm != "freqsep":
+        return _run_baseline(args, cfg.algorithm)
     spec = cfg.spec
     out = Path(args.out or Path("runs") / spec.name)
     _check_writable(out)
@@ -179,6 +181,52 @@ def cmd_run(args: argparse.Namespace) -> int:
         extra_files.append("signals.npz")
     more = f" and {', '.join(extra_files)}" if extra_files else ""
     print(f"\n  wrote {out / 'metrics.json'}{more}")
+    return 0
+
+
+def _run_baseline(args: argparse.Namespace, algorithm: str) -> int:
+    """``freqsep run`` with ``algorithm`` a full-band baseline: ``freqsep compare`` of that one
+    algorithm (the config's ``[compare]`` options), its row written as ``metrics.json``."""
+    from .application.compare import compare, compare_table, load_compare_config
+    from .application.config import ConfigError
+    from .application.files import write_atomic
+
+    if args.save_signals:
+        raise ConfigError(
+            f"--save-signals: only for algorithm = 'freqsep' (this config runs {algorithm!r})"
+        )
+    overrides = _overrides(args.set)
+    for key in ("samples", "seed"):
+        if getattr(args, key) is not None:
+            overrides[key] = getattr(args, key)
+    cfg, options = load_compare_config(args.config, overrides)
+    spec = cfg.spec
+    out = Path(args.out or Path("runs") / spec.name)
+    _check_writable(out)
+    say = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr))
+    t0 = time.perf_counter()
+    result = compare(
+        cfg,
+        [algorithm],
+        out,
+        options={k: v for k, v in options.items() if k != "algorithms"},
+        figure=not args.no_figures,
+        say=say,
+    )
+    metrics = {
+        "name": spec.name,
+        "drive": cfg.source,
+        "algorithm": algorithm,
+        "fs": spec.fs,
+        "samples": int(spec.samples),
+        **result["algorithms"][algorithm],
+        "wall_seconds": time.perf_counter() - t0,
+    }
+    write_atomic(out / "metrics.json", json.dumps(metrics, indent=2, allow_nan=False) + "\n")
+    print(f"\n{spec.name}: {algorithm}, PES power reduction over the last quarter of the run")
+    print(compare_table(result, spec.fs))
+    more = "" if args.no_figures else ", compare.png"
+    print(f"\n  wrote {out / 'metrics.json'}, {out / 'compare.json'}{more}")
     return 0
 
 

@@ -64,6 +64,7 @@ from ..library.evaluation import (
     converge_samples,
     running_attenuation_db,
 )
+from .config import ALGORITHMS as RUN_ALGORITHMS
 from .config import (
     BUILTIN,
     ConfigError,
@@ -94,7 +95,7 @@ __all__ = [
     "running_attenuation_db",
 ]
 
-ALGORITHMS = ("freqsep", "fxrls_oracle", "fxrls", "fxlms")
+ALGORITHMS = RUN_ALGORITHMS
 """The algorithms :func:`compare` runs (default: all, in this order)."""
 
 FULLBAND = ("fxrls_oracle", "fxrls", "fxlms")

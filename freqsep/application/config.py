@@ -108,7 +108,12 @@ class ConfigError(SpecError):
     """A configuration mistake; the message names the file, the key and what is allowed."""
 
 
+ALGORITHMS = ("freqsep", "fxrls_oracle", "fxrls", "fxlms")
+"""What ``algorithm`` (and ``freqsep compare --algorithms``) can name: FREQ_SEPA as the paper
+has it (the default), or a full-band baseline of :mod:`freqsep.application.baselines`."""
+
 TOP_KEYS = {
+    "algorithm",
     "name",
     "samples",
     "seed",
@@ -146,6 +151,9 @@ VIBRATION_KINDS = {
 (``freqsep config --list`` lists each class's fields as ``vibration.*`` keys)."""
 
 KEY_DOCS = {
+    "algorithm": "the controller: " + ", ".join(f"'{a}'" for a in ALGORITHMS) + " ('freqsep', "
+    "the default: FREQ_SEPA; the others are the full-band baselines of freqsep compare, run on "
+    "whole-run arrays)",
     "name": "run name (the output folder is runs/<name>); default: the config file's name",
     "samples": "samples to simulate (whole number, at least min_samples: one schedule check "
     "interval and one Welch segment)",
@@ -201,6 +209,7 @@ class RunConfig:
     source: str = "<built-in>"
     drive: Any = None
     pes_unit: str = DEFAULT_PES_UNIT
+    algorithm: str = "freqsep"
 
 
 def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) -> RunConfig:
@@ -432,7 +441,20 @@ def from_table(
         or ("nm" if models.get("kind", "benchmark") == "benchmark" else DEFAULT_PES_UNIT)
     )
     pes_unit = _text(models.get("pes_unit", default_unit), "models.pes_unit", where)
-    return RunConfig(spec, evaluation, source, drive, pes_unit=pes_unit.strip() or default_unit)
+    algorithm = table.get("algorithm", "freqsep")
+    if algorithm not in ALGORITHMS:
+        raise ConfigError(
+            f"{where}: algorithm must be one of {', '.join(repr(a) for a in ALGORITHMS)}, "
+            f"got {algorithm!r}"
+        )
+    return RunConfig(
+        spec,
+        evaluation,
+        source,
+        drive,
+        pes_unit=pes_unit.strip() or default_unit,
+        algorithm=algorithm,
+    )
 
 
 def _max_command(models: dict, drive, where: str) -> dict[str, float]:
@@ -746,6 +768,7 @@ def describe_keys() -> list[tuple[str, str, str]]:
                 default = (defaults or {}).get(key, "-")
             rows.append((full, default, KEY_DOCS[full]))
 
+    table_rows("", ["algorithm"], {"algorithm": "'freqsep'"})
     table_rows("", ["name", "samples", "seed", "record_every", "fs"])
     table_rows(
         "models.",

@@ -70,3 +70,33 @@ def test_bad_compare_key_in_config_is_one_line_exit_2(capsys, tmp_path):
     cfg.write_text("samples = 30000\n[compare]\nn_taps = 16\nexcitaton = 1.0\n")
     line = _one_error_line(capsys, ["compare", str(cfg), "--out", str(tmp_path / "o")])
     assert "compare.excitaton" in line and str(cfg) in line
+
+
+def test_run_with_a_baseline_algorithm_equals_compare_of_that_algorithm(tmp_path, capsys):
+    from freqsep.application.compare import compare
+
+    out = tmp_path / "run"
+    argv = ["run", "--set", "algorithm=fxrls_oracle", "--samples", "30000", "--out", str(out)]
+    code = main([*argv, "--no-figures"])
+    stdout, err = capsys.readouterr()
+    assert code == 0, err
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["algorithm"] == "fxrls_oracle" and m["samples"] == 30000
+    # the same numbers as the compare API on the same config, computed apart from the CLI
+    ref = compare(None, ["fxrls_oracle"], overrides={"samples": 30000})["algorithms"]
+    row = ref["fxrls_oracle"]
+    assert m["attenuation_db"] == row["attenuation_db"] and m["bounds_db"] == row["bounds_db"]
+    assert m["adapted_parameters"] == row["adapted_parameters"]
+    assert "fxrls_oracle" in stdout and not (out / "compare.png").exists()
+
+
+def test_run_with_an_unknown_algorithm_names_the_key_and_the_choices(capsys, tmp_path):
+    line = _one_error_line(
+        capsys, ["run", "--set", "algorithm=fxnope", "--out", str(tmp_path / "x")]
+    )
+    assert "algorithm" in line and "'fxlms'" in line and "'fxnope'" in line
+    line = _one_error_line(
+        capsys,
+        ["run", "--set", "algorithm=fxlms", "--save-signals", "--out", str(tmp_path / "y")],
+    )
+    assert "--save-signals" in line and "freqsep" in line
