@@ -126,14 +126,19 @@ def _num(value: Any, fmt: str, unit: str = "") -> str:
 # -- freqsep run ---------------------------------------------------------------------------------
 
 
+def _cli_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``--set`` keys, with ``--samples`` and ``--seed`` when given."""
+    overrides = _overrides(args.set)
+    for key in ("samples", "seed"):
+        if getattr(args, key, None) is not None:
+            overrides[key] = getattr(args, key)
+    return overrides
+
+
 def _load(args: argparse.Namespace):
     from .application.config import default_config, load_config
 
-    overrides = _overrides(args.set)
-    if getattr(args, "samples", None) is not None:
-        overrides["samples"] = args.samples
-    if getattr(args, "seed", None) is not None:
-        overrides["seed"] = args.seed
+    overrides = _cli_overrides(args)
     return load_config(args.config, overrides) if args.config else default_config(overrides)
 
 
@@ -195,11 +200,7 @@ def _run_baseline(args: argparse.Namespace, algorithm: str) -> int:
         raise ConfigError(
             f"--save-signals: only for algorithm = 'freqsep' (this config runs {algorithm!r})"
         )
-    overrides = _overrides(args.set)
-    for key in ("samples", "seed"):
-        if getattr(args, key) is not None:
-            overrides[key] = getattr(args, key)
-    cfg, options = load_compare_config(args.config, overrides)
+    cfg, options = load_compare_config(args.config, _cli_overrides(args))
     spec = cfg.spec
     out = Path(args.out or Path("runs") / spec.name)
     _check_writable(out)
@@ -460,11 +461,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from .application.compare import compare, compare_table, load_compare_config, parse_algorithms
 
     names = None if args.algorithms is None else parse_algorithms(args.algorithms)
-    overrides = _overrides(args.set)
-    for key in ("samples", "seed"):
-        if getattr(args, key) is not None:
-            overrides[key] = getattr(args, key)
-    cfg, options = load_compare_config(args.config, overrides)
+    cfg, options = load_compare_config(args.config, _cli_overrides(args))
     out = Path(args.out or Path("runs") / cfg.spec.name)
     _check_writable(out)
     say = (lambda text: None) if args.quiet else (lambda text: print(text, file=sys.stderr))
@@ -518,6 +515,24 @@ def _run_epilog() -> str:
     return "\n".join(wrapped)
 
 
+def _config_arguments(p: argparse.ArgumentParser, set_example: str) -> None:
+    """The config file and what overrides it: ``config``, ``--out``, ``--samples``, ``--seed``,
+    ``--set`` (``freqsep run`` and ``freqsep compare``; read back by :func:`_cli_overrides`)."""
+    p.add_argument("config", nargs="?", help="TOML configuration (see examples/*.toml)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default runs/<name>)")
+    p.add_argument(
+        "--samples", type=_whole_arg(1), metavar="N", help="samples to simulate (e.g. 400000)"
+    )
+    p.add_argument("--seed", type=_whole_arg(0), metavar="S", help="random seed (>= 0)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help=f"override a config key, e.g. --set {set_example} (repeatable)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="freqsep",
@@ -532,23 +547,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="run FREQ_SEPA on a drive; write metrics.json and figures",
         description="Run FREQ_SEPA from a TOML config (default: the built-in "
         "dual-stage benchmark drive). Writes DIR/metrics.json (schema in "
-        "DIR/metrics_schema.json) and PNG figures.",
+        "DIR/metrics_schema.json) and PNG figures. With algorithm = 'fxrls_oracle', "
+        "'fxrls' or 'fxlms' (a config key, or --set algorithm=...) it runs that full-band "
+        "baseline as 'freqsep compare' does and writes DIR/metrics.json, DIR/compare.json "
+        "and DIR/compare.png.",
         lazy_epilog=_run_epilog,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    r.add_argument("config", nargs="?", help="TOML configuration (see examples/*.toml)")
-    r.add_argument("--out", metavar="DIR", help="output folder (default runs/<name>)")
-    r.add_argument(
-        "--samples", type=_whole_arg(1), metavar="N", help="samples to simulate (e.g. 400000)"
-    )
-    r.add_argument("--seed", type=_whole_arg(0), metavar="S", help="random seed (>= 0)")
-    r.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a config key, e.g. --set models.path=Model.mat (repeatable)",
-    )
+    _config_arguments(r, "models.path=Model.mat")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     r.add_argument(
         "--save-signals",
@@ -617,24 +623,12 @@ def build_parser() -> argparse.ArgumentParser:
         "convergence) and DIR/compare.png. Full-band options: the config's [compare] table ("
         "n_taps, excitation, model_mu, ...; see freqsep.application.compare.COMPARE_KEYS).",
     )
-    cp.add_argument("config", nargs="?", help="TOML configuration (see examples/*.toml)")
+    _config_arguments(cp, "compare.n_taps=32")
     cp.add_argument(
         "--algorithms",
         metavar="A,B,...",
         help="comma-separated: freqsep, fxrls_oracle, fxrls, fxlms (default: all, or the "
         "config's compare.algorithms)",
-    )
-    cp.add_argument("--out", metavar="DIR", help="output folder (default runs/<name>)")
-    cp.add_argument(
-        "--samples", type=_whole_arg(1), metavar="N", help="samples to simulate (e.g. 400000)"
-    )
-    cp.add_argument("--seed", type=_whole_arg(0), metavar="S", help="random seed (>= 0)")
-    cp.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a config key, e.g. --set compare.n_taps=32 (repeatable)",
     )
     cp.add_argument("--no-figures", action="store_true", help="skip compare.png")
     cp.add_argument("--quiet", action="store_true", help="no progress lines")
