@@ -7,7 +7,7 @@ import numpy as np
 
 from .base import Block, Port, fail, kernel, positive_float, whole
 from .lines import line_push, line_state
-from .rls import rls_step
+from .rls import rls_settings, rls_step
 from .supervision import (
     DEFAULT_MARGIN_DB,
     DEFAULT_MAX_STRIKES,
@@ -292,11 +292,7 @@ class FxRLSController(Block):
             reopen=supervisor_reopen,
             max_strikes=supervisor_max_strikes,
         )
-        lam = positive_float(self, "lam", lam)
-        if lam > 1.0:
-            raise fail(self, "lam", "in (0, 1]", lam)
-        p0 = positive_float(self, "p0", p0)
-        tmax = np.inf if trace_max is None else positive_float(self, "trace_max", trace_max)
+        lam, p0, tmax = rls_settings(self, lam, p0, trace_max)
         if self.n_q == 1:
             self.output_kernel = _ctrl_output_scalar
         al, ah = line_state(self.n_q - 1)

@@ -24,7 +24,7 @@ import numpy as np
 
 from .base import Block, Port, fail, kernel, positive_float, whole
 from .lines import line_push, line_state, row_push
-from .rls import rls_step
+from .rls import rls_settings, rls_step
 
 
 @kernel
@@ -183,11 +183,7 @@ class FullbandFxRLS(_Fullband):
         fs=None,
     ) -> None:
         self._sizes(n_taps, n_act, modified)
-        lam = positive_float(self, "lam", lam)
-        if lam > 1.0:
-            raise fail(self, "lam", "in (0, 1]", lam)
-        p0 = positive_float(self, "p0", p0)
-        tmax = np.inf if trace_max is None else positive_float(self, "trace_max", trace_max)
+        lam, p0, tmax = rls_settings(self, lam, p0, trace_max)
         n = self.n_act * self.n_taps
         inputs, outputs = _ports(self.n_act, self.modified)
         super().__init__(

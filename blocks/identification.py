@@ -6,7 +6,7 @@ import numpy as np
 
 from .base import Block, Port, fail, float_array, kernel, positive_float, whole
 from .lines import line_push, line_state
-from .rls import rls_step
+from .rls import rls_settings, rls_step
 
 
 @kernel
@@ -126,11 +126,7 @@ class SubbandIdentifier(Block):
         self.n_a = whole(self, "n_a", n_a, 1)
         self.n_b = whole(self, "n_b", n_b, 1)
         self.n_m = whole(self, "n_m", n_m, 1)
-        lam = positive_float(self, "lam", lam)
-        if lam > 1.0:
-            raise fail(self, "lam", "in (0, 1]", lam)
-        p0 = positive_float(self, "p0", p0)
-        tmax = np.inf if trace_max is None else positive_float(self, "trace_max", trace_max)
+        lam, p0, tmax = rls_settings(self, lam, p0, trace_max)
         n = self.n_a + self.n_b + self.n_m
         th = np.zeros(n) if theta0 is None else float_array(self, "theta0", theta0, ndim=1)
         if th.shape != (n,):

@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Block, Port, fail, kernel, positive_float, whole
+from .base import Block, Port, kernel, positive_float, whole
 from .feedforward import FxRLSController, _ctrl_update
 from .lines import line_push, line_state, row_push
-from .rls import rls_step
+from .rls import rls_settings, rls_step
 from .values import as_array
 
 # -- CrossCorrelationIdentifier ---------------------------------------------------------------
@@ -242,11 +242,7 @@ class JointFxRLSController(Block):
     ) -> None:
         self.n_regions = whole(self, "n_regions", n_regions, 1)
         self.n_q = whole(self, "n_q", n_q, 1)
-        lam = positive_float(self, "lam", lam)
-        if lam > 1.0:
-            raise fail(self, "lam", "in (0, 1]", lam)
-        p0 = positive_float(self, "p0", p0)
-        tmax = np.inf if trace_max is None else positive_float(self, "trace_max", trace_max)
+        lam, p0, tmax = rls_settings(self, lam, p0, trace_max)
         N, nq = self.n_regions, self.n_q
         n = N * nq
         m = 2 * max(nq - 1, 1)

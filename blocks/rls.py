@@ -48,6 +48,17 @@ def rls_step(theta, P, phi, e, lam, trace_max, Pphi):
     return tr
 
 
+def rls_settings(block, lam, p0, trace_max) -> tuple[float, float, float]:
+    """``(lam, p0, trace_max)`` of an RLS-adapted block, checked: ``lam`` in (0, 1], ``p0``
+    positive, ``trace_max`` positive or ``None`` (no bound: inf). Errors name the block."""
+    lam = positive_float(block, "lam", lam)
+    if lam > 1.0:
+        raise fail(block, "lam", "in (0, 1]", lam)
+    p0 = positive_float(block, "p0", p0)
+    tmax = np.inf if trace_max is None else positive_float(block, "trace_max", trace_max)
+    return lam, p0, tmax
+
+
 @kernel
 def _rls_output(k, p, s, phi, target):
     theta = s.theta

@@ -117,11 +117,9 @@ class Simulation:
                 raise type(exc)(f"block '{name}': {exc}") from None
         args = self._arguments()
         loop = self._compiled.run_aliased if overlapping(args) else self._compiled.run
-        if n == 0:
+        if n == 0 or not self._marked:
             loop(0, self.k, *args)  # compiles (or loads from the cache)
         if not self._marked and loop is self._compiled.run:
-            if n > 0:
-                loop(0, self.k, *args)
             mark_compiled(self._compiled.path)
             self._marked = True
         report = progress_printer(n) if progress is True else (progress or None)

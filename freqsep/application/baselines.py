@@ -170,6 +170,15 @@ def fullband_graph(
     g.add("e", blocks.Sum("+" * (1 + len(names))))
     g.connect("d", "e.in0")
     probes = {"pes": PES}
+
+    def through_model(name: str, act: str, src: str, dst: str) -> None:
+        """``name = G_hat_act src``: ``src`` through actuator ``act``'s online FIR model."""
+        g.add(name, blocks.FIRReference(model_taps))
+        g.connect(src, f"{name}.a")
+        g.connect(f"model:{act}.g", f"{name}.g")
+        g.connect("one", f"{name}.enable")
+        g.connect(name, dst)
+
     if online:
         g.add("one", blocks.Constant(1.0))
         clean_error = clean_error and not modified  # the modified update removes v itself
@@ -199,23 +208,11 @@ def fullband_graph(
         g.connect(f"v:{act}", f"model:{act}.v")
         g.connect("e", f"model:{act}.e")
         g.connect("one", f"model:{act}.enable")
-        g.add(f"x:{act}", blocks.FIRReference(model_taps))
-        g.connect("a", f"x:{act}.a")
-        g.connect(f"model:{act}.g", f"x:{act}.g")
-        g.connect("one", f"x:{act}.enable")
-        g.connect(f"x:{act}", f"ctrl.x{c}")
+        through_model(f"x:{act}", act, "a", f"ctrl.x{c}")
         if modified:
-            g.add(f"yhat:{act}", blocks.FIRReference(model_taps))
-            g.connect(f"u:{act}", f"yhat:{act}.a")
-            g.connect(f"model:{act}.g", f"yhat:{act}.g")
-            g.connect("one", f"yhat:{act}.enable")
-            g.connect(f"yhat:{act}", f"ctrl.y{c}")
+            through_model(f"yhat:{act}", act, f"u:{act}", f"ctrl.y{c}")
         if clean_error:
-            g.add(f"vhat:{act}", blocks.FIRReference(model_taps))
-            g.connect(f"v:{act}", f"vhat:{act}.a")
-            g.connect(f"model:{act}.g", f"vhat:{act}.g")
-            g.connect("one", f"vhat:{act}.enable")
-            g.connect(f"vhat:{act}", f"e_ctrl.in{c + 1}")
+            through_model(f"vhat:{act}", act, f"v:{act}", f"e_ctrl.in{c + 1}")
         probes[f"g:{act}"] = f"probe:g:{act}"
         g.add(probes[f"g:{act}"], blocks.Probe(decimation=record_every))
         g.connect(f"model:{act}.g", probes[f"g:{act}"])
