@@ -3,6 +3,7 @@
 from .arithmetic import Gain, Sum
 from .autolevel import AutoExcitation
 from .base import Block, BlockError, Port, kernel
+from .delayless import DelaylessRegionController, DelaylessRegionFxRLS
 from .excitation import Excitation
 from .feedforward import FilteredReference, FxRLSController
 from .fir import FIR, FIRBank
@@ -59,6 +60,8 @@ __all__ = [
     "JointFxRLSController",
     "FxRLSFollower",
     "FxNLMSController",
+    "DelaylessRegionController",
+    "DelaylessRegionFxRLS",
     "SplitRLSIdentifier",
     "RecordedExcitation",
     "FullbandFxRLS",

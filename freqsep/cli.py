@@ -548,9 +548,10 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run FREQ_SEPA from a TOML config (default: the built-in "
         "dual-stage benchmark drive). Writes DIR/metrics.json (schema in "
         "DIR/metrics_schema.json) and PNG figures. With algorithm = 'fxrls_oracle', "
-        "'fxrls' or 'fxlms' (a config key, or --set algorithm=...) it runs that full-band "
-        "baseline as 'freqsep compare' does and writes DIR/metrics.json, DIR/compare.json "
-        "and DIR/compare.png.",
+        "'fxrls', 'fxlms' (full-band baselines) or 'delayless' (the delayless subband "
+        "controller; a config key, or --set algorithm=...) it runs that algorithm as "
+        "'freqsep compare' does and writes DIR/metrics.json, DIR/compare.json and "
+        "DIR/compare.png.",
         lazy_epilog=_run_epilog,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -614,20 +615,23 @@ def build_parser() -> argparse.ArgumentParser:
     w.set_defaults(func=cmd_sweep)
     cp = sub.add_parser(
         "compare",
-        help="FREQ_SEPA against full-band FxRLS / FxLMS on the same signals",
+        help="FREQ_SEPA against full-band FxRLS / FxLMS and the delayless controller",
         description="Draw the config's signals once (default: the built-in drive) and run "
         "each algorithm on them: freqsep (FREQ_SEPA as 'freqsep run' does), fxrls_oracle "
         "(full-band FxRLS through the true paths), fxrls and fxlms (full-band, online "
-        "modelling of the paths). Writes DIR/compare.json (attenuation over the last quarter "
-        "of the run, per band, the least-squares bounds, ns/sample, adapted parameters, "
-        "convergence) and DIR/compare.png. Full-band options: the config's [compare] table ("
-        "n_taps, excitation, model_mu, ...; see freqsep.application.compare.COMPARE_KEYS).",
+        "modelling of the paths), delayless (FREQ_SEPA's identification, a full-band FIR per "
+        "actuator on the accelerometer adapted in the regions' bands). Writes DIR/compare.json "
+        "(attenuation over the last quarter of the run, per band, the least-squares bounds, "
+        "ns/sample, adapted parameters, convergence) and DIR/compare.png. Full-band options: "
+        "the config's [compare] table (n_taps, excitation, model_mu, delayless_*, ...; see "
+        "freqsep.application.compare.COMPARE_KEYS).",
     )
     _config_arguments(cp, "compare.n_taps=32")
     cp.add_argument(
         "--algorithms",
         metavar="A,B,...",
-        help="comma-separated: freqsep, fxrls_oracle, fxrls, fxlms (default: all, or the "
+        help="comma-separated: freqsep, fxrls_oracle, fxrls, fxlms, delayless (default: all, "
+        "or the "
         "config's compare.algorithms)",
     )
     cp.add_argument("--no-figures", action="store_true", help="skip compare.png")

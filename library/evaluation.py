@@ -160,8 +160,14 @@ def power_reduction_db(before: ArrayLike, after: ArrayLike) -> float:
     return float(10.0 * np.log10(np.mean(b * b) / np.mean(a * a)))
 
 
-CONVERGE_WINDOW = 1 << 14
-"""Samples of the sliding window of the running attenuation (:func:`running_attenuation_db`)."""
+CONVERGE_WINDOW = 1 << 16
+"""Samples of the sliding window of the running attenuation (:func:`running_attenuation_db`).
+
+Long enough (1.6 s at 41,760 Hz) that a converged controller's running attenuation stays
+within about +-0.5 dB on narrowband vibration (measured on the paper scenario: 1-99 % spread
+0.9 dB for the delayless controller, 1.2 dB for the full-band oracle), so that the 1 dB
+criterion of :func:`converge_samples` measures convergence; over 16,384 samples the vibration's
+own fluctuation spread 2.1-3.0 dB and every algorithm "converged" at the end of the run."""
 
 CONVERGE_TOL_DB = 1.0
 """Tolerance of :func:`converge_samples` around the running attenuation's final value, dB."""

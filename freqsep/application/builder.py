@@ -115,7 +115,7 @@ class FreqSepGraph:
     def region_of(self, block: str) -> int | None:
         """The region whose blocks include ``block`` (``ident2``, ``probe:theta_q2``), or None."""
         for i in range(len(self.spec.regions)):
-            own = {Names.identifier(i), Names.reference(i), Names.controller(i)}
+            own = {Names.identifier(i), Names.reference(i), Names.controller(i), f"yref{i}"}
             if block in own or block.endswith(f"q{i}") or block.endswith(f"s{i}"):
                 return i
         return None
@@ -246,8 +246,9 @@ def frequency_separation(
             if one_at_a_time:
                 g.connect("scheduler.region", f"bank_u:{act}.select")
         for j, i in enumerate(mine):
-            _add_region(g, spec, i, act, j, delay, factories)
+            _add_region(g, spec, i, act, j, delay, factories, H[i])
             g.connect(f"joint.u{i}" if joint else f"{Names.controller(i)}.u", f"u:{act}.in{j + 1}")
+        _wire_actuator_taps(g, act, mine)
     for j, src in enumerate(e_inputs):
         g.connect(src, f"e.in{j}")
     g.connect("e", "bank_e.in")
@@ -275,16 +276,15 @@ def frequency_separation(
     return FreqSepGraph(g, spec, H, edges, ract, delay)
 
 
-def _add_region(g: Graph, spec: FreqSepSpec, i: int, act: str, j: int, delay: int, factories):
+def _add_region(
+    g: Graph, spec: FreqSepSpec, i: int, act: str, j: int, delay: int, factories, h: np.ndarray
+):
     r = spec.regions[i]
     if "identifier" in factories:
         ident = factories["identifier"](r, i, spec)
     else:
         ident = _rls_identifier(r, i, spec)
-    if "reference" in factories:
-        xref = factories["reference"](r, i, spec)
-    else:
-        xref = blocks.FilteredReference(r.n_a, r.n_b, r.n_m)
+    xref = _reference(factories, r, i, spec)
     if "controller" in factories:
         ctrl = factories["controller"](r, i, spec)
     else:
@@ -301,13 +301,43 @@ def _add_region(g: Graph, spec: FreqSepSpec, i: int, act: str, j: int, delay: in
     g.connect(f"scheduler.identify{i}", f"{idn}.enable")
     g.connect(f"bank_a.out{i}", f"{xrn}.a")
     g.connect(f"{idn}.theta", f"{xrn}.theta")
-    g.connect(f"bank_a.out{i}", f"{ctn}.a")
+    # a delayless controller's W^(i) filters the full-band a (no bank in the signal path)
+    full = getattr(ctrl, "input_band", "subband") == "fullband"
+    g.connect("a" if full else f"bank_a.out{i}", f"{ctn}.a")
     g.connect(f"{xrn}", f"{ctn}.x")
     err = f"bank_e.out{i}" if spec.schedule.error == "subband" else "e"
     g.connect(err, f"{ctn}.e")
     g.connect(f"scheduler.adapt{i}", f"{ctn}.enable")
     if ctrl.input("excited") is not None:
         g.connect("scheduler.excited", f"{ctn}.excited")
+    if ctrl.input("y") is not None:
+        # the model's estimate of the controller's own contribution to e_i: R_hat_i H_i u_i
+        g.add(f"bank_y{i}", blocks.FIRBank(h[None, :]))
+        g.connect(f"u:{act}", f"bank_y{i}.in")
+        g.add(f"yref{i}", _reference(factories, r, i, spec))
+        g.connect(f"bank_y{i}.out0", f"yref{i}.a")
+        g.connect(f"{idn}.theta", f"yref{i}.theta")
+        g.connect(f"yref{i}", f"{ctn}.y")
+
+
+def _wire_actuator_taps(g: Graph, act: str, mine: list[int]) -> None:
+    """``w:{act}``: the sum of the actuator's controllers' taps, for controllers that read it
+    (a ``w`` input: the parts of a delayless full-band filter)."""
+    ctrls = [g.blocks[Names.controller(i)] for i in mine]
+    if not mine or all(c.input("w") is None for c in ctrls):
+        return
+    width = ctrls[0].output("theta").width
+    g.add(f"w:{act}", blocks.Sum("+" * len(mine), width=width))
+    for j, i in enumerate(mine):
+        g.connect(f"{Names.controller(i)}.theta", f"w:{act}.in{j}")
+        if ctrls[j].input("w") is not None:
+            g.connect(f"w:{act}", f"{Names.controller(i)}.w")
+
+
+def _reference(factories, r, i: int, spec: FreqSepSpec):
+    if "reference" in factories:
+        return factories["reference"](r, i, spec)
+    return blocks.FilteredReference(r.n_a, r.n_b, r.n_m)
 
 
 def _auto_level(spec: FreqSepSpec, act: str, c: int) -> blocks.AutoExcitation:
@@ -439,6 +469,12 @@ def _rls_controller(r, i, spec, **kw):
     )
 
 
+def _delayless_controller(r, i, spec, **kw):
+    from .delayless import DelaylessControllers
+
+    return DelaylessControllers(**kw)(r, i, spec)
+
+
 VARIANTS = {
     "identifier": {
         "rls": (
@@ -473,6 +509,12 @@ VARIANTS = {
                 r.n_q, delay=error_delay(spec), **{**supervisor_options(spec), **kw}
             ),
             "FxNLMSController (parameters mu, delta, decay, decay_every)",
+        ),
+        "delayless": (
+            lambda r, i, spec, **kw: _delayless_controller(r, i, spec, **kw),
+            "DelaylessRegionController: an n_q-tap part of a full-band FIR on a, adapted by "
+            "NLMS on x_i, e_i, projected on the region's band (parameters mu, leak, delta, "
+            "floor_db, project_every)",
         ),
     },
 }

@@ -77,6 +77,13 @@ from .config import (
     from_table,
     read_toml,
 )
+from .delayless import DEFAULT_DWELL as DELAYLESS_DWELL
+from .delayless import DEFAULT_EVERY as DELAYLESS_EVERY
+from .delayless import DEFAULT_LAM as DELAYLESS_LAM
+from .delayless import DEFAULT_LEAK as DELAYLESS_LEAK
+from .delayless import DEFAULT_MU as DELAYLESS_MU
+from .delayless import DEFAULT_P0 as DELAYLESS_P0
+from .delayless import UPDATES as DELAYLESS_UPDATES
 from .experiment import scenario_stream
 
 __all__ = [
@@ -89,6 +96,7 @@ __all__ = [
     "compare",
     "compare_table",
     "converge_samples",
+    "draw_signals",
     "fullband_parameters",
     "load_compare_config",
     "parse_algorithms",
@@ -131,13 +139,34 @@ COMPARE_KEYS = {
     "error (default true)",
     "start": "first sample the full-band controller adapts (default 0 oracle, "
     "2 model_taps / model_mu online)",
+    "delayless_update": "delayless: how the region parts adapt, 'rls' (filtered-x RLS in "
+    "each region's band basis, the default) or 'nlms'",
+    "delayless_lam": "delayless RLS: forgetting factor per update, in (0, 1] "
+    f"(default {DELAYLESS_LAM})",
+    "delayless_p0": f"delayless RLS: initial covariance in units of the inverse regressor power "
+    f"(default {DELAYLESS_P0:g})",
+    "delayless_every": f"delayless RLS: samples between two updates (default {DELAYLESS_EVERY})",
+    "delayless_mu": f"delayless NLMS: step of the region parts, in (0, 2) (default {DELAYLESS_MU})",
+    "delayless_leak": f"delayless NLMS: leak per unit step, >= 0 (default {DELAYLESS_LEAK})",
+    "delayless_dwell": "delayless: samples of control before the next region's identification "
+    f"(default {DELAYLESS_DWELL:,})",
 }
 """Keys of a config's ``[compare]`` table (the full-band options are
 :func:`~freqsep.application.baselines.fullband_graph`'s keyword arguments)."""
 
-_WHOLE = {"n_taps": 1, "model_taps": 1, "model_delay": 0, "start": 0}
-_POSITIVE = {"p0", "trace_max", "delta"}
-_OPEN_TWO = {"mu"}
+_WHOLE = {
+    "n_taps": 1,
+    "model_taps": 1,
+    "model_delay": 0,
+    "start": 0,
+    "delayless_dwell": 1,
+    "delayless_every": 1,
+}
+_POSITIVE = {"p0", "trace_max", "delta", "delayless_p0"}
+_OPEN_TWO = {"mu", "delayless_mu"}
+_DELAYLESS_KEYS = {
+    k: k.removeprefix("delayless_") for k in COMPARE_KEYS if k.startswith("delayless_")
+}
 _PER_ACTUATOR = {"model_mu": "step", "excitation": "level"}
 _FLAGS = {"modified", "clean_error"}
 
@@ -183,9 +212,16 @@ def _compare_options(t: Any, actuators: Sequence[str], where: str) -> dict[str, 
             out[key] = _flag(value, name, where)
         elif key in _PER_ACTUATOR:
             out[key] = _per_actuator(value, name, actuators, where, key == "model_mu")
+        elif key == "delayless_update":
+            if value not in DELAYLESS_UPDATES:
+                raise CompareError(
+                    f"{where}: {name} must be one of "
+                    f"{', '.join(map(repr, DELAYLESS_UPDATES))}, got {value!r}"
+                )
+            out[key] = value
         else:
             v = float(_number(value, name, where))
-            if key == "lam" and not 0 < v <= 1:
+            if key in ("lam", "delayless_lam") and not 0 < v <= 1:
                 raise CompareError(f"{where}: {name} must be in (0, 1], got {value!r}")
             if key in _OPEN_TWO and not 0 < v < 2:
                 raise CompareError(f"{where}: {name} must be in (0, 2), got {value!r}")
@@ -293,6 +329,12 @@ def fullband_parameters(
 # -- the comparison --------------------------------------------------------------------------
 
 
+def draw_signals(cfg: RunConfig, chunk: int = 262_144) -> tuple[np.ndarray, np.ndarray]:
+    """``a`` and ``d`` of the config's scenario, the arrays :func:`compare` runs every
+    algorithm on."""
+    return _signals(cfg, chunk)
+
+
 def _signals(cfg: RunConfig, chunk: int) -> tuple[np.ndarray, np.ndarray]:
     """``a`` and ``d`` of the config's scenario, as :func:`~freqsep.application.experiment.
     run_experiment` draws them (the same stream, prepared, read in the same chunks)."""
@@ -345,6 +387,50 @@ def _bounds(cfg: RunConfig, a: np.ndarray, d: np.ndarray, start: int) -> dict[st
         out.setdefault("structure", float(res.structure.reduction_db))
         out[f"fullband_causal_{taps}"] = float(res.fullband.reduction_db)
     return out
+
+
+def _timed_run(graph, n: int, algorithm: str):
+    """``(simulation, records, seconds)``: ``graph`` compiled (or loaded from the cache) and
+    then run for ``n`` samples, the run alone timed; a stop names the algorithm."""
+    sim = graph.compile()
+    sim.run(0)
+    t0 = time.perf_counter()
+    try:
+        rec = sim.run(n)
+    except NonFiniteError as exc:
+        raise NonFiniteError(
+            f"{algorithm}: {exc}", block=exc.block, port=exc.port, sample=exc.sample
+        ) from None
+    return sim, rec, time.perf_counter() - t0
+
+
+def _run_delayless(
+    cfg: RunConfig, a: np.ndarray, d: np.ndarray, options: Mapping[str, Any]
+) -> tuple[np.ndarray, dict]:
+    from .builder import frequency_separation
+    from .delayless import delayless_spec
+
+    kw = {_DELAYLESS_KEYS[k]: v for k, v in options.items() if k in _DELAYLESS_KEYS}
+    spec = delayless_spec(cfg.spec, taps=int(options.get("n_taps", DEFAULT_TAPS)), **kw)
+    built = frequency_separation(spec, a, d)
+    sim, rec, seconds = _timed_run(built.graph, a.size, "delayless")
+    ctrls = [sim.state(built.names.controller(i)) for i in range(len(spec.regions))]
+    info = {
+        "ns_per_sample": 1e9 * seconds / a.size,
+        # the identifiers' parameters, and per region part its basis coefficients (RLS) or
+        # its taps (NLMS)
+        "adapted_parameters": int(
+            sum(x.n_a + x.n_b + x.n_m for x in spec.regions)
+            + sum(c["coef"].size if "P" in c else c["theta"].size for c in ctrls)
+        ),
+        "sim": sim,
+        "built": built,
+        "schedule_end": int(
+            spec.schedule.listen
+            + len(spec.regions) * (spec.schedule.warmup + spec.schedule.max_dwell)
+        ),
+    }
+    return np.asarray(rec[built.names.probe("pes")], dtype=np.float64), info
 
 
 def _run_freqsep(cfg: RunConfig, a: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, dict]:
@@ -414,7 +500,7 @@ def _run_fullband(
 
     spec = cfg.spec
     acts = {x: spec.actuators[x] for x in spec.actuator_names}
-    kw = {k: v for k, v in options.items() if k != "algorithms"}
+    kw = {k: v for k, v in options.items() if k != "algorithms" and k not in _DELAYLESS_KEYS}
     kw.setdefault("n_taps", DEFAULT_TAPS)
     online = algorithm != "fxrls_oracle"
     scale = _scales(cfg, a, d)
@@ -425,16 +511,7 @@ def _run_fullband(
     fg = fullband_graph(
         acts, a, d, algorithm=algorithm, fs=spec.fs, seed=spec.seed, record_every=1000, **kw
     )
-    sim = fg.graph.compile()
-    sim.run(0)  # compile (or load from the cache) outside the timed run
-    t0 = time.perf_counter()
-    try:
-        rec = sim.run(a.size)
-    except NonFiniteError as exc:
-        raise NonFiniteError(
-            f"{algorithm}: {exc}", block=exc.block, port=exc.port, sample=exc.sample
-        ) from None
-    seconds = time.perf_counter() - t0
+    sim, rec, seconds = _timed_run(fg.graph, a.size, algorithm)
     info = {
         "ns_per_sample": 1e9 * seconds / a.size,
         "adapted_parameters": fullband_parameters(
@@ -517,6 +594,14 @@ def compare(
         say(f"running {name} (compiling or loading it first) ...")
         if name == "freqsep":
             e, info = _run_freqsep(cfg, a, d)
+        elif name == "delayless":
+            e, info = _run_delayless(cfg, a, d, opts)
+            if info["schedule_end"] > start:
+                say(
+                    f"delayless: warning: its schedule (identification and start-up of every "
+                    f"region) ends at sample {info['schedule_end']:,}, after the evaluation "
+                    f"window starts ({start:,}): its figures include the identification"
+                )
         else:
             e, info = _run_fullband(cfg, name, a, d, opts)
         k, r = running_attenuation_db(d, e, CONVERGE_WINDOW)
@@ -559,6 +644,7 @@ COLORS = {
     "fxrls_oracle": "tab:green",
     "fxrls": "tab:purple",
     "fxlms": "tab:orange",
+    "delayless": "tab:cyan",
 }
 
 

@@ -108,9 +108,10 @@ class ConfigError(SpecError):
     """A configuration mistake; the message names the file, the key and what is allowed."""
 
 
-ALGORITHMS = ("freqsep", "fxrls_oracle", "fxrls", "fxlms")
+ALGORITHMS = ("freqsep", "fxrls_oracle", "fxrls", "fxlms", "delayless")
 """What ``algorithm`` (and ``freqsep compare --algorithms``) can name: FREQ_SEPA as the paper
-has it (the default), or a full-band baseline of :mod:`freqsep.application.baselines`."""
+has it (the default), a full-band baseline of :mod:`freqsep.application.baselines`, or the
+delayless subband controller of :mod:`freqsep.application.delayless`."""
 
 TOP_KEYS = {
     "algorithm",
@@ -152,8 +153,9 @@ VIBRATION_KINDS = {
 
 KEY_DOCS = {
     "algorithm": "the controller: " + ", ".join(f"'{a}'" for a in ALGORITHMS) + " ('freqsep', "
-    "the default: FREQ_SEPA; the others are the full-band baselines of freqsep compare, run on "
-    "whole-run arrays)",
+    "the default: FREQ_SEPA; 'delayless' the delayless subband controller; the others the "
+    "full-band baselines; all but 'freqsep' run as freqsep compare runs them, on whole-run "
+    "arrays)",
     "name": "run name (the output folder is runs/<name>); default: the config file's name",
     "samples": "samples to simulate (whole number, at least min_samples: one schedule check "
     "interval and one Welch segment)",

@@ -1,7 +1,7 @@
 """``freqsep.application.compare``: FREQ_SEPA and the full-band baselines on one draw of the
 built-in drive's signals (no model file needed).
 
-One comparison of all four algorithms (60,000 samples, module fixture; FREQ_SEPA with two
+One comparison of all five algorithms (60,000 samples, module fixture; FREQ_SEPA with two
 regions, one per actuator, which compiles in about half the time of the built-in four) feeds
 most tests; the helpers are checked on synthetic curves against values computed by hand.
 """
@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 
+from freqsep.application.builder import region_filters
 from freqsep.application.compare import (
     ALGORITHMS,
     CONVERGE_WINDOW,
@@ -25,6 +26,7 @@ from freqsep.application.compare import (
     running_attenuation_db,
 )
 from freqsep.application.config import ConfigError
+from freqsep.application.delayless import band_basis
 
 SAMPLES = 60_000
 OVERRIDES = {"regions.count": 2, "regions.actuator": ["vcm", "ma"]}
@@ -58,7 +60,7 @@ def test_json_has_exactly_the_documented_keys(run):
         values += [*row["bounds_db"].values(), row["ns_per_sample"]]
         assert all(isinstance(v, float) and math.isfinite(v) for v in values), name
         assert row["ns_per_sample"] > 0
-        assert CONVERGE_WINDOW - 1 <= row["converge_samples"] < SAMPLES
+        assert min(CONVERGE_WINDOW, SAMPLES) - 1 <= row["converge_samples"] < SAMPLES
     assert (out / "compare.png").stat().st_size > 10_000
 
 
@@ -88,6 +90,12 @@ def test_adapted_parameters_follow_the_formula(run):
         r.n_a + r.n_b + r.n_m + r.n_q for r in spec.regions
     )
     assert rows["fxrls_oracle"]["adapted_parameters"] == n_act * 64
+    # the identifiers', and each region part's band-basis coefficients (RLS)
+    filters = region_filters(spec)[0]
+    assert rows["delayless"]["adapted_parameters"] == sum(
+        r.n_a + r.n_b + r.n_m + band_basis(filters, i, 64).shape[1]
+        for i, r in enumerate(spec.regions)
+    )
     for name in ("fxrls", "fxlms"):  # 64 controller taps + 64 model taps, the first fixed at 0
         assert rows[name]["adapted_parameters"] == n_act * 64 + n_act * (64 - 1)
     assert fullband_parameters("fxrls", 3, n_taps=8, model_taps=10, model_delay=2) == 24 + 24

@@ -1,0 +1,403 @@
+"""DelaylessRegionController: one region's share of a delayless subband feed-forward controller
+(a multiband-structured filtered-x NLMS update of a full-band FIR on the accelerometer)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Block, Port, fail, finite_float, float_array, kernel, positive_float, whole
+from .lines import line_push, line_state
+from .rls import rls_settings, rls_step
+from .supervision import (
+    DEFAULT_MARGIN_DB,
+    DEFAULT_MAX_STRIKES,
+    DEFAULT_REOPEN,
+    DEFAULT_WINDOW,
+    adapting,
+    supervise,
+    supervisor_parts,
+)
+
+
+@kernel
+def _delayless_output(k, p, s, a):
+    theta, al, ah, out = s.theta, s.a_line, s.a_head, s.theta_out
+    acc = theta[0] * a
+    for j in range(1, theta.shape[0]):
+        acc += theta[j] * al[np.uint64(ah[0] + j - 1)]
+    for j in range(theta.shape[0]):
+        out[j] = theta[j]
+    return (acc, out)
+
+
+@kernel(inline=False)
+def _project(theta, basis, coef):
+    """``theta = V V' theta``: the taps' component in the span of the orthonormal columns of
+    ``V`` (the region's band), the rest dropped. Called once per ``project_every`` samples."""
+    n, m = basis.shape
+    for c in range(m):
+        acc = 0.0
+        for j in range(n):
+            acc += basis[j, c] * theta[j]
+        coef[c] = acc
+    for j in range(n):
+        acc = 0.0
+        for c in range(m):
+            acc += basis[j, c] * coef[c]
+        theta[j] = acc
+
+
+@kernel
+def _delayless_update(k, p, s, a, x, e, enable, excited):
+    theta, al, ah, xl, xh = s.theta, s.a_line, s.a_head, s.x_line, s.x_head
+    # y_hat = theta' phi (the supervisor's estimate of this part's effect) and ||phi||^2
+    y_hat = theta[0] * x
+    nrm = x * x
+    for j in range(1, theta.shape[0]):
+        xj = xl[np.uint64(xh[0] + j - 1)]
+        y_hat += theta[j] * xj
+        nrm += xj * xj
+    if adapting(s, enable) and excited < 0.5:
+        g = p.mu[0] * e / (p.delta[0] + nrm)
+        keep = 1.0 - p.mu[0] * p.leak[0]
+        theta[0] = keep * theta[0] - g * x
+        for j in range(1, theta.shape[0]):
+            theta[j] = keep * theta[j] - g * xl[np.uint64(xh[0] + j - 1)]
+        if p.project_every[0] > 0:
+            s.count[0] += 1
+            if s.count[0] >= p.project_every[0]:
+                s.count[0] = 0
+                _project(theta, p.basis, s.coef)
+    supervise(k, p, s, e, y_hat, excited)
+    line_push(al, ah, a)
+    line_push(xl, xh, x)
+
+
+class DelaylessRegionController(Block):
+    """Region ``i``'s part ``W^(i)`` of the full-band feed-forward filter of its actuator.
+
+    The actuator's command is the sum of its regions' parts, each an ``L``-tap FIR on the
+    FULL-BAND accelerometer ``a`` (no analysis filter, so no bank delay, in the signal path)::
+
+        u_i(k)   = W^(i)(k-1)^T [a(k), ..., a(k-L+1)]
+        u_act(k) = sum_{i of act} u_i(k)          (the builder's Sum)
+
+    Each part adapts on its region's subband signals, normalised by its own band's power
+    (leaky NLMS)::
+
+        phi_i(k) = [x_i(k), ..., x_i(k-L+1)],   x_i = R_hat_i H_i a   (FilteredReference)
+        W^(i)(k) = (1 - mu leak) W^(i)(k-1) - mu phi_i(k) e_i(k) / (delta + phi_i^T phi_i)
+
+    with ``e_i = H_i e`` and the project's sign convention ``e = d + R u``. Without leakage
+    the actuator's filter ``W_act = sum_i W^(i)`` follows the multiband-structured update
+    (Lee & Gan) ``W_act -= mu sum_i phi_i e_i / (delta + ||phi_i||^2)``, non-decimated. Both
+    ``x_i`` and ``e_i`` carry one analysis filter ``H_i``, so ``de_i(k)/dW_j = (H_i R a)(k-j)
+    ~ x_i(k-j)``: the regressor takes no extra delay, unlike FREQ_SEPA's ``W_i`` on ``a_i``,
+    whose error carries ``H_i`` twice.
+
+    The band projection: ``phi_i`` is band-limited to region ``i``, so the directions of
+    ``W^(i)`` that act outside the band are almost unexcited; gradient noise walks in them
+    (its variance grows with ``mu^2`` times the run's length), and the walk reaches the PES
+    through the true plant in the other bands, where the region's model does not see it.
+    With ``basis`` ``V`` (``L x m``, orthonormal columns spanning the band's FIRs), every
+    ``project_every`` adapting samples the taps are replaced by their projection::
+
+        W^(i) <- V V^T W^(i)
+
+    which removes the walk and leaves the in-band taps alone. ``leak`` (per unit step) is the
+    older remedy, which pulls every direction to zero; in band its bias is about
+    ``leak / lambda`` of the taps, ``lambda`` the normalised regressor's eigenvalue.
+
+    While ``excited`` is 1.0 (another region's identification excites an actuator) the taps
+    hold: the excitation's response is noise in ``e_i`` that no tap can cancel.
+
+    Each part is supervised on its own band (:mod:`freqsep.blocks.supervision`, with
+    ``y_hat = W^(i)^T phi_i``): a harmful window reverts ``W^(i)`` alone.
+
+    Cost per sample: about ``4 L`` multiply-adds (output, contribution and norm, update,
+    the taps' copy to ``theta``), plus ``2 L m / project_every`` for the projection.
+
+    Ports: inputs ``a`` (the full-band accelerometer, feedthrough), ``x`` (x_i), ``e`` (e_i),
+    ``enable``, ``excited`` (no feedthrough); outputs ``u`` (u_i) and ``theta`` (W^(i)(k-1)).
+    The builder reads :attr:`input_band` to wire ``a`` to the full-band signal.
+    """
+
+    output_kernel = _delayless_output
+    update_kernel = _delayless_update
+
+    input_band = "fullband"
+    """The ``a`` input this block expects: the full-band accelerometer (the builder wires it)."""
+
+    def __init__(
+        self,
+        n_taps: int = 64,
+        *,
+        mu: float = 0.005,
+        leak: float = 0.0,
+        delta: float = 1e-12,
+        basis=None,
+        project_every: int = 16,
+        theta0=None,
+        supervisor_window: int = DEFAULT_WINDOW,
+        supervisor_margin_db: float = DEFAULT_MARGIN_DB,
+        supervisor_reopen: int = DEFAULT_REOPEN,
+        supervisor_max_strikes: int = DEFAULT_MAX_STRIKES,
+        fs=None,
+    ) -> None:
+        self.n_taps = whole(self, "n_taps", n_taps, 1)
+        sup_params, sup_state = supervisor_parts(
+            self,
+            self.n_taps,
+            window=supervisor_window,
+            margin_db=supervisor_margin_db,
+            reopen=supervisor_reopen,
+            max_strikes=supervisor_max_strikes,
+        )
+        mu = positive_float(self, "mu", mu)
+        if mu >= 2.0:
+            raise fail(self, "mu", "in (0, 2) (NLMS is unstable from 2 on)", mu)
+        leak = finite_float(self, "leak", leak)
+        if not 0.0 <= leak * mu < 1.0:
+            raise fail(self, "leak", "a number >= 0 with mu * leak < 1", leak)
+        delta = positive_float(self, "delta", delta)
+        if basis is None:
+            V, every = np.zeros((self.n_taps, 1)), 0
+        else:
+            V = float_array(self, "basis", basis, 2)
+            if V.shape[0] != self.n_taps or not 1 <= V.shape[1] <= self.n_taps:
+                raise fail(
+                    self, "basis", f"an ({self.n_taps}, m) matrix, 1 <= m <= {self.n_taps}", V.shape
+                )
+            if not np.allclose(V.T @ V, np.eye(V.shape[1]), atol=1e-9):
+                raise fail(self, "basis", "a matrix with orthonormal columns", "V' V != I")
+            every = whole(self, "project_every", project_every, 1)
+        th = np.zeros(self.n_taps) if theta0 is None else float_array(self, "theta0", theta0, 1)
+        if th.shape != (self.n_taps,):
+            raise fail(self, "theta0", f"a vector of n_taps = {self.n_taps} taps", th.shape)
+        al, ah = line_state(self.n_taps - 1)
+        xl, xh = line_state(self.n_taps - 1)
+        super().__init__(
+            inputs=[
+                Port("a", 1),
+                Port("x", 1, feedthrough=False),
+                Port("e", 1, feedthrough=False),
+                Port("enable", 1, feedthrough=False),
+                Port("excited", 1, feedthrough=False),
+            ],
+            outputs=[Port("u", 1), Port("theta", self.n_taps)],
+            params={
+                "mu": np.array([mu]),
+                "leak": np.array([leak]),
+                "delta": np.array([delta]),
+                "basis": np.ascontiguousarray(V),
+                "project_every": np.array([every], dtype=np.int64),
+                **sup_params,
+            },
+            state={
+                **sup_state,
+                "theta": th.copy(),
+                "a_line": al,
+                "a_head": ah,
+                "x_line": xl,
+                "x_head": xh,
+                "theta_out": np.zeros(self.n_taps),
+                "count": np.zeros(1, dtype=np.int64),
+                "coef": np.zeros(V.shape[1]),
+            },
+            fs=fs,
+        )
+
+
+@kernel
+def _delayless_rls_update(k, p, s, a, x, e, y, w, enable, excited):
+    theta, al, ah, xl, xh = s.theta, s.a_line, s.a_head, s.x_line, s.x_head
+    V, c, z = p.basis, s.coef, s.z
+    n, m = V.shape
+    y_hat = theta[0] * x
+    y_all = w[0] * x
+    nrm = x * x
+    for j in range(1, n):
+        xj = xl[np.uint64(xh[0] + j - 1)]
+        y_hat += theta[j] * xj
+        y_all += w[j] * xj
+        nrm += xj * xj
+    if adapting(s, enable) and excited < 0.5:
+        s.count[0] += 1
+        if s.count[0] >= p.every[0]:
+            s.count[0] = 0
+            if s.started[0] == 0:
+                _start_covariance(s.P, s.cap, p.p0[0], p.trace_max[0], nrm / n)
+                s.started[0] = 1
+            for col in range(m):
+                acc = V[0, col] * x
+                for j in range(1, n):
+                    acc += V[j, col] * xl[np.uint64(xh[0] + j - 1)]
+                z[col] = acc
+            # the modified filtered-x error: what e_i would be had the actuator's current
+            # taps always been in use, e_i - R_hat_i H_i u_act + W_act' phi_i (an exact
+            # regression in c when R_hat_i = R): no delay between a tap change and its error
+            rls_step(c, s.P, z, y - e - y_all, p.lam[0], s.cap[0], s.Pz)
+            _taps_from_coefficients(theta, V, c)
+    events = s.sup_events[0]
+    supervise(k, p, s, e, y_hat, excited)
+    if s.sup_events[0] != events:
+        _follow_revert(theta, V, c, s.started)
+    line_push(al, ah, a)
+    line_push(xl, xh, x)
+
+
+@kernel(inline=False)
+def _start_covariance(P, cap, p0, trace_max, power):
+    """``P = p0 / power I`` and the trace bound ``trace_max / power`` at the first update
+    (``power`` the regressor's power per tap)."""
+    unit = 1.0 / power if power > 1e-300 else 1.0
+    scale = p0 * unit
+    cap[0] = trace_max * unit
+    for i in range(P.shape[0]):
+        for j in range(P.shape[1]):
+            P[i, j] = scale if i == j else 0.0
+
+
+@kernel(inline=False)
+def _taps_from_coefficients(theta, V, c):
+    n, m = V.shape
+    for j in range(n):
+        acc = 0.0
+        for col in range(m):
+            acc += V[j, col] * c[col]
+        theta[j] = acc
+
+
+@kernel(inline=False)
+def _follow_revert(theta, V, c, started):
+    """After the supervisor reverted the taps: the coefficients of the reverted taps, and a
+    fresh covariance at the next update."""
+    n, m = V.shape
+    for col in range(m):
+        acc = 0.0
+        for j in range(n):
+            acc += V[j, col] * theta[j]
+        c[col] = acc
+    started[0] = 0
+
+
+class DelaylessRegionFxRLS(Block):
+    """Region ``i``'s part ``W^(i)`` of a delayless full-band feed-forward filter, adapted by
+    filtered-x RLS in the region's band basis.
+
+    Output as :class:`DelaylessRegionController`: ``u_i(k) = W^(i)(k-1)^T [a(k), ...,
+    a(k-L+1)]`` on the FULL-BAND accelerometer. The taps live in the span of the band basis
+    ``V`` (``L x m``, orthonormal columns, the FIRs the region's analysis filter passes), so
+    ``W^(i) = V c`` and the RLS runs on the ``m`` coefficients. Every ``every`` adapting
+    samples::
+
+        z(k)  = V^T phi_i(k),          phi_i(k) = [x_i(k), ..., x_i(k-L+1)]
+        e_m   = e_i(k) - y_i(k) + W_act(k-1)^T phi_i(k),   W_act = sum_{j of act} W^(j)
+        g     = P z / (lambda + z^T P z)
+        c    <- c - g e_m,             P <- (P - g z^T P) / lambda      (rls_step)
+        W^(i) = V c
+
+    with ``x_i = R_hat_i H_i a``, ``e_i = H_i e`` (sign convention ``e = d + R u``) and
+    ``y_i = R_hat_i H_i u_act`` the model's estimate of the actuator's contribution to
+    ``e_i`` (every part of the actuator reaches band ``i`` near the band's edges): ``e_m`` is
+    the modified filtered-x error, the PES the actuator's current taps would have given, so
+    the regression has no delay between a tap change and its error (the plain error, which
+    answers a change only after the bank's and the plant's delay, makes a fast RLS oscillate
+    and diverge; so does the part's own contribution alone, through its neighbours'). RLS
+    makes the convergence independent of the spread of the band's spectrum (NLMS is slow in
+    the directions where ``x_i`` is weak but the PES is not); the basis removes the directions
+    ``x_i`` never excites, in which ``P`` would grow without bound. Updating every ``every``
+    samples costs ``(2 L m + 2.5 m^2) / every`` multiply-adds per sample and loses nothing
+    the band carries when ``every`` is at most the band's decimation ratio.
+
+    The covariance starts as ``P = p0 / p_x I`` at the first update, ``p_x = ||phi_i||^2 / L``
+    there (so ``p0`` has no units), and its trace is bounded by ``trace_max / p_x``.
+    Supervised as the NLMS part (:mod:`freqsep.blocks.supervision`); after a revert
+    the coefficients follow the reverted taps and the covariance starts again. The taps
+    hold while ``excited`` is 1.0, as the NLMS part's.
+
+    Ports: as :class:`DelaylessRegionController` (``a`` full band, ``x``, ``e``, ``enable``,
+    ``excited``; outputs ``u``, ``theta`` = ``W^(i)(k-1)``), and, no feedthrough, ``y``
+    (``y_i``; the builder adds ``bank_y{i}`` and ``yref{i}`` to compute it) and ``w``
+    (``W_act(k-1)``, width ``L``; the builder's ``w:{act}`` sums the parts' ``theta``).
+    """
+
+    output_kernel = _delayless_output
+    update_kernel = _delayless_rls_update
+
+    input_band = "fullband"
+    """The ``a`` input this block expects: the full-band accelerometer (the builder wires it)."""
+
+    def __init__(
+        self,
+        basis,
+        *,
+        lam: float = 0.9999,
+        p0: float = 100.0,
+        every: int = 4,
+        trace_max: float | None = 1e8,
+        theta0=None,
+        supervisor_window: int = DEFAULT_WINDOW,
+        supervisor_margin_db: float = DEFAULT_MARGIN_DB,
+        supervisor_reopen: int = DEFAULT_REOPEN,
+        supervisor_max_strikes: int = DEFAULT_MAX_STRIKES,
+        fs=None,
+    ) -> None:
+        V = float_array(self, "basis", basis, 2)
+        n, m = V.shape
+        if not (n >= 1 and 1 <= m <= n) or not np.allclose(V.T @ V, np.eye(m), atol=1e-9):
+            raise fail(self, "basis", "an (L, m) matrix with orthonormal columns, m <= L", V.shape)
+        self.n_taps = n
+        lam, p0, tmax = rls_settings(self, lam, p0, trace_max)
+        every = whole(self, "every", every, 1)
+        sup_params, sup_state = supervisor_parts(
+            self,
+            n,
+            window=supervisor_window,
+            margin_db=supervisor_margin_db,
+            reopen=supervisor_reopen,
+            max_strikes=supervisor_max_strikes,
+        )
+        th = np.zeros(n) if theta0 is None else float_array(self, "theta0", theta0, 1)
+        if th.shape != (n,):
+            raise fail(self, "theta0", f"a vector of L = {n} taps", th.shape)
+        c = V.T @ th
+        al, ah = line_state(n - 1)
+        xl, xh = line_state(n - 1)
+        super().__init__(
+            inputs=[
+                Port("a", 1),
+                Port("x", 1, feedthrough=False),
+                Port("e", 1, feedthrough=False),
+                Port("y", 1, feedthrough=False),
+                Port("w", n, feedthrough=False),
+                Port("enable", 1, feedthrough=False),
+                Port("excited", 1, feedthrough=False),
+            ],
+            outputs=[Port("u", 1), Port("theta", n)],
+            params={
+                "basis": np.ascontiguousarray(V),
+                "lam": np.array([lam]),
+                "p0": np.array([p0]),
+                "trace_max": np.array([tmax]),
+                "every": np.array([every], dtype=np.int64),
+                **sup_params,
+            },
+            state={
+                **sup_state,
+                "theta": V @ c,
+                "coef": c,
+                "P": np.zeros((m, m)),
+                "Pz": np.zeros(m),
+                "z": np.zeros(m),
+                "started": np.zeros(1, dtype=np.int64),
+                "cap": np.zeros(1),
+                "count": np.zeros(1, dtype=np.int64),
+                "a_line": al,
+                "a_head": ah,
+                "x_line": xl,
+                "x_head": xh,
+                "theta_out": np.zeros(n),
+            },
+            fs=fs,
+        )

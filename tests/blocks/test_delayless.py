@@ -1,0 +1,235 @@
+"""DelaylessRegionController: its documented leaky-NLMS equations against a NumPy loop, the
+delayless signal path (u(k) reads a(k), no bank delay), convergence in a loop to the Wiener
+optimum, the block contract and its argument checks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from freqsep import blocks, graphs
+from freqsep.blocks import BlockError
+
+N = 400
+M = N // 2
+ON = np.ones(N)
+OFF_AT_M = ON.copy()
+OFF_AT_M[M] = 0.0
+
+
+def _x(n, seed):
+    return np.random.default_rng(seed).standard_normal(n)
+
+
+def test_block_contract(check_contract):
+    inputs = {"a": _x(N, 1), "x": _x(N, 2), "e": _x(N, 3), "enable": ON, "excited": 0 * ON}
+    lag = {**dict.fromkeys(inputs, 1), "excited": None}
+    check_contract(
+        lambda: blocks.DelaylessRegionController(4, mu=0.3, leak=0.1),
+        inputs,
+        perturb={"enable": OFF_AT_M},
+        later_effect=lag,
+    )
+
+
+def _reference(a, x, e, enable, n_taps, mu, leak, delta, theta0):
+    """The docstring's equations, sample by sample."""
+    theta = np.array(theta0, dtype=float)
+    u, taps = np.zeros(a.size), np.zeros((a.size, n_taps))
+    for k in range(a.size):
+        past = np.array([a[k - j] if k - j >= 0 else 0.0 for j in range(n_taps)])
+        u[k] = theta @ past
+        taps[k] = theta
+        if enable[k] > 0.5:
+            phi = np.array([x[k - j] if k - j >= 0 else 0.0 for j in range(n_taps)])
+            theta = (1 - mu * leak) * theta - mu * phi * e[k] / (delta + phi @ phi)
+    return u, taps
+
+
+@pytest.mark.parametrize("leak", [0.0, 0.2])
+def test_output_and_update_are_the_documented_equations(run_block, leak):
+    n, L, mu, delta = 300, 5, 0.3, 1e-3
+    a, x, e = _x(n, 4), _x(n, 5), _x(n, 6)
+    enable = (np.arange(n) % 7 != 3).astype(float)
+    theta0 = [0.1, -0.2, 0.3, 0.0, 0.5]
+    block = blocks.DelaylessRegionController(
+        L, mu=mu, leak=leak, delta=delta, theta0=theta0, supervisor_window=0
+    )
+    out = run_block(block, {"a": a, "x": x, "e": e, "enable": enable, "excited": 0 * a}, n)
+    u, taps = _reference(a, x, e, enable, L, mu, leak, delta, theta0)
+    np.testing.assert_allclose(out["u"], u, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out["theta"], taps, rtol=0, atol=1e-12)
+
+
+def test_the_signal_path_has_no_delay(run_block):
+    """With the taps held, u is W a on the full-band input at the same sample: a one-tap
+    W = [1, 0, ...] passes a(k) to u(k), W = [0, 0, 1, 0] gives a(k - 2)."""
+    a = _x(50, 7)
+    hold = {"a": a, "x": 0 * a, "e": 0 * a, "enable": 0 * a, "excited": 0 * a}
+    now = run_block(blocks.DelaylessRegionController(4, theta0=[1.0, 0, 0, 0]), hold, 50)
+    np.testing.assert_array_equal(now["u"], a)
+    late = run_block(blocks.DelaylessRegionController(4, theta0=[0, 0, 1.0, 0]), hold, 50)
+    np.testing.assert_array_equal(late["u"][2:], a[:-2])
+    assert np.all(late["u"][:2] == 0)
+
+
+def _loop(ctrl, n, seed=0):
+    """u = W a through R = 0.5 z^-1 into e = d + R u, d = -(0.3 + 0.2 z^-1 + 0.1 z^-2) a
+    (white a): the optimum is W = [0.6, 0.4, 0.2, 0] (x = R a, the exact reference). An RLS
+    part also gets y = R u (the exact model of its contribution) and w = its own taps (the
+    actuator's only part)."""
+    a = _x(n, seed)
+    d = -signal.lfilter([0.0, 0.5], [1.0], signal.lfilter([0.6, 0.4, 0.2], [1.0], a))
+    g = graphs.Graph(fs=1.0)
+    g.add("a", blocks.ArraySource(a))
+    g.add("d", blocks.ArraySource(d))
+    g.add("R", blocks.FIR([0.0, 0.5]))
+    g.add("Rx", blocks.FIR([0.0, 0.5]))
+    g.add("on", blocks.Constant(1.0))
+    g.add("quiet", blocks.Constant(0.0))
+    g.add("ctrl", ctrl)
+    g.add("e", blocks.Sum("++"))
+    g.connect("a", "ctrl.a")
+    g.connect("a", "Rx")
+    g.connect("Rx", "ctrl.x")
+    g.connect("ctrl.u", "R")
+    g.connect("d", "e.in0")
+    g.connect("R", "e.in1")
+    g.connect("e", "ctrl.e")
+    g.connect("on", "ctrl.enable")
+    g.connect("quiet", "ctrl.excited")
+    if ctrl.input("y") is not None:
+        g.add("Ry", blocks.FIR([0.0, 0.5]))
+        g.connect("ctrl.u", "Ry")
+        g.connect("Ry", "ctrl.y")
+        g.connect("ctrl.theta", "ctrl.w")
+    g.add("theta", blocks.Probe())
+    g.connect("ctrl.theta", "theta")
+    g.add("pes", blocks.Probe())
+    g.connect("e", "pes")
+    return g.compile().run(n)
+
+
+def test_converges_to_the_optimum_and_the_leak_shrinks_the_taps():
+    optimum = np.array([0.6, 0.4, 0.2, 0.0])
+    out = _loop(blocks.DelaylessRegionController(4, mu=0.5), 20_000)
+    np.testing.assert_allclose(out["theta"][-1], optimum, atol=1e-6)
+    assert np.mean(out["pes"][-1000:] ** 2) < 1e-12
+    leaky = _loop(blocks.DelaylessRegionController(4, mu=0.5, leak=0.05), 20_000)["theta"]
+    final = leaky[-5000:].mean(axis=0)
+    # white x: E[phi phi' / ||phi||^2] = I / L by symmetry, so the leaky fixed point is
+    # (I / L + leak I) W = W_opt / L: the optimum scaled by (1 / L) / (1 / L + leak)
+    np.testing.assert_allclose(final, optimum * 0.25 / (0.25 + 0.05), atol=0.01)
+
+
+def test_arguments_are_checked_by_name():
+    with pytest.raises(BlockError, match="'mu' must be in \\(0, 2\\)"):
+        blocks.DelaylessRegionController(4, mu=2.0)
+    with pytest.raises(BlockError, match="'leak'"):
+        blocks.DelaylessRegionController(4, leak=-0.1)
+    with pytest.raises(BlockError, match="'theta0'"):
+        blocks.DelaylessRegionController(4, theta0=[1.0, 2.0])
+    with pytest.raises(BlockError, match="'n_taps'"):
+        blocks.DelaylessRegionController(0)
+
+
+# -- DelaylessRegionFxRLS ---------------------------------------------------------------------
+
+
+def _orthonormal(n, m, seed):
+    q, _ = np.linalg.qr(np.random.default_rng(seed).standard_normal((n, m)))
+    return q
+
+
+def test_rls_block_contract(check_contract):
+    V = _orthonormal(4, 3, 0)
+    inputs = {
+        "a": _x(N, 1),
+        "x": _x(N, 2),
+        "e": _x(N, 3),
+        "y": _x(N, 4),
+        "w": np.random.default_rng(5).standard_normal((N, 4)),
+        "enable": ON,
+        "excited": 0 * ON,
+    }
+    lag = {**dict.fromkeys(inputs, 1), "excited": None}
+    check_contract(
+        lambda: blocks.DelaylessRegionFxRLS(V, lam=0.99, p0=10.0, every=1),
+        inputs,
+        perturb={"enable": OFF_AT_M},
+        later_effect=lag,
+    )
+
+
+def _rls_reference(V, a, x, e, y, w, enable, excited, lam, p0, every, trace_max):
+    """The docstring's equations, sample by sample (rls_step written out in NumPy)."""
+    L, m = V.shape
+    c, P, cap = np.zeros(m), None, None
+    u, taps, count = np.zeros(a.size), np.zeros((a.size, L)), 0
+    for k in range(a.size):
+        W = V @ c
+        past = np.array([a[k - j] if k - j >= 0 else 0.0 for j in range(L)])
+        u[k] = W @ past
+        taps[k] = W
+        if enable[k] > 0.5 and excited[k] < 0.5:
+            count += 1
+            if count >= every:
+                count = 0
+                phi = np.array([x[k - j] if k - j >= 0 else 0.0 for j in range(L)])
+                if P is None:
+                    power = phi @ phi / L
+                    P, cap = p0 / power * np.eye(m), trace_max / power
+                z = V.T @ phi
+                e_m = e[k] - y[k] + w[k] @ phi
+                g = P @ z / (lam + z @ P @ z)
+                c = c - g * e_m
+                P = (P - np.outer(g, z @ P)) / lam
+                if np.trace(P) > cap:
+                    P *= cap / np.trace(P)
+    return u, taps
+
+
+@pytest.mark.parametrize("every", [1, 3])
+def test_rls_output_and_update_are_the_documented_equations(run_block, every):
+    n, L, m = 240, 5, 3
+    V = _orthonormal(L, m, 6)
+    a, x, e, y = _x(n, 7), _x(n, 8), _x(n, 9), _x(n, 10)
+    w = np.random.default_rng(11).standard_normal((n, L))
+    enable = (np.arange(n) % 11 != 4).astype(float)
+    excited = (np.arange(n) % 17 == 2).astype(float)
+    kw = {"lam": 0.97, "p0": 10.0, "every": every, "trace_max": 50.0}
+    block = blocks.DelaylessRegionFxRLS(V, supervisor_window=0, **kw)
+    ins = {"a": a, "x": x, "e": e, "y": y, "w": w, "enable": enable, "excited": excited}
+    out = run_block(block, ins, n)
+    u, taps = _rls_reference(V, a, x, e, y, w, enable, excited, kw["lam"], kw["p0"], every, 50.0)
+    np.testing.assert_allclose(out["theta"], taps, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(out["u"], u, rtol=1e-9, atol=1e-9)
+
+
+def test_rls_part_solves_the_regression_at_once_and_keeps_to_its_basis():
+    """With the exact model the modified error is an exact regression: RLS reaches the
+    optimum in a few hundred samples (NLMS needs thousands). In a basis that holds only part
+    of the optimum, the taps stay in the basis and reach the projection's least-squares fit:
+    for white x the optimum's orthogonal projection onto the basis."""
+    optimum = np.array([0.6, 0.4, 0.2, 0.0])
+    out = _loop(blocks.DelaylessRegionFxRLS(np.eye(4), lam=0.999, every=1), 3_000)
+    np.testing.assert_allclose(out["theta"][500], optimum, atol=1e-3)
+    np.testing.assert_allclose(out["theta"][-1], optimum, atol=1e-5)
+    assert np.mean(out["pes"][-500:] ** 2) < 1e-9
+    V = _orthonormal(4, 2, 12)
+    part = _loop(blocks.DelaylessRegionFxRLS(V, lam=0.9995, every=2), 40_000)["theta"]
+    final = part[-10_000:].mean(axis=0)
+    np.testing.assert_allclose(final, V @ (V.T @ optimum), atol=0.02)
+    np.testing.assert_allclose(final, V @ (V.T @ final), atol=1e-12)  # in the basis
+
+
+def test_rls_arguments_are_checked_by_name():
+    with pytest.raises(BlockError, match="'basis'"):
+        blocks.DelaylessRegionFxRLS(np.ones((4, 2)))  # not orthonormal
+    with pytest.raises(BlockError, match="'basis'"):
+        blocks.DelaylessRegionFxRLS(np.eye(3)[:, :0])
+    with pytest.raises(BlockError, match="'lam'"):
+        blocks.DelaylessRegionFxRLS(np.eye(3), lam=1.5)
+    with pytest.raises(BlockError, match="'every'"):
+        blocks.DelaylessRegionFxRLS(np.eye(3), every=0)
