@@ -59,11 +59,19 @@ def mapped_bound(cfg) -> float:
     return mapped_bound_db(a, d, acts, H, spec.region_actuator_index(), start=start, fs=spec.fs)
 
 
+def _span(values, fmt: str) -> str:
+    lo, hi = format(min(values), fmt), format(max(values), fmt)
+    return lo if lo == hi else f"{lo} to {hi}"
+
+
 def summary(runs: list[dict]) -> str:
+    """The study's table (Markdown): per case the bounds, then per algorithm the spread over
+    the seeds."""
     lines = [
-        "| case | algorithm | total dB (5 seeds) | % of 64-tap bound | worst band dB | "
-        "ns/sample (median) | adapted parameters | converged at (median samples) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| case | algorithm | total dB (5 seeds) | % of 64-tap bound | runs worse than no "
+        "control | worst band dB (any share) | ns/sample (median) | adapted parameters | "
+        "converged at (median samples) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     cases = list(dict.fromkeys(r["case"] for r in runs))
     for case in cases:
@@ -72,12 +80,12 @@ def summary(runs: list[dict]) -> str:
 
         def span(key, rows=b):
             v = [x[key] for x in rows if key in x]
-            return f"{min(v):.2f}-{max(v):.2f}" if v else "-"
+            return _span(v, ".2f") if v else "-"
 
         lines.append(
             f"| {case} | bounds: structure / 16 / 64 taps / delayless mapped | "
             f"{span('structure')} / {span('fullband_causal_16')} / "
-            f"{span('fullband_causal_64')} / {span('delayless_mapped_64')} | | | | | |"
+            f"{span('fullband_causal_64')} / {span('delayless_mapped_64')} | | | | | | |"
         )
         for alg in dict.fromkeys(r["algorithm"] for r in mine):
             rows = [r for r in mine if r["algorithm"] == alg]
@@ -92,13 +100,11 @@ def summary(runs: list[dict]) -> str:
                 for r in rows
                 if "delayless_mapped_64" in r["bounds_db"]
             ]
-            mapped_txt = ""
-            if of_mapped:
-                mapped_txt = f" ({min(of_mapped):.0f}-{max(of_mapped):.0f} of mapped)"
+            mapped_txt = f" ({_span(of_mapped, '.0f')} of mapped)" if of_mapped else ""
             lines.append(
-                f"| | {alg} | {min(tot):+.2f} to {max(tot):+.2f} | "
-                f"{min(frac):.0f}-{max(frac):.0f}{mapped_txt} "
-                f"| {worst:+.2f} | {np.median([r['ns_per_sample'] for r in rows]):,.0f} | "
+                f"| | {alg} | {_span(tot, '+.2f')} | {_span(frac, '.0f')}{mapped_txt} | "
+                f"{sum(t < 0 for t in tot)} of {len(tot)} | {worst:+.2f} | "
+                f"{np.median([r['ns_per_sample'] for r in rows]):,.0f} | "
                 f"{rows[0]['adapted_parameters']} | "
                 f"{np.median([r['converge_samples'] for r in rows]):,.0f} |"
             )
