@@ -73,6 +73,25 @@ def _delayless_update(k, p, s, a, x, e, enable, excited):
     line_push(xl, xh, x)
 
 
+def _part_ports(n: int, *, model_inputs: bool) -> tuple[list[Port], list[Port]]:
+    """A region part's ports: ``a`` (feedthrough), ``x``, ``e``, with ``model_inputs`` also
+    ``y`` and ``w`` (width ``n``), ``enable``, ``excited``; outputs ``u`` and ``theta``."""
+    late = ["x", "e", *(["y"] if model_inputs else [])]
+    inputs = [Port("a", 1), *(Port(name, 1, feedthrough=False) for name in late)]
+    if model_inputs:
+        inputs.append(Port("w", n, feedthrough=False))
+    inputs += [Port("enable", 1, feedthrough=False), Port("excited", 1, feedthrough=False)]
+    return inputs, [Port("u", 1), Port("theta", n)]
+
+
+def _part_lines(n: int) -> dict[str, np.ndarray]:
+    """The delay lines of ``a`` and ``x`` (``n - 1`` past samples each) and the ``theta``
+    output's buffer."""
+    al, ah = line_state(n - 1)
+    xl, xh = line_state(n - 1)
+    return {"a_line": al, "a_head": ah, "x_line": xl, "x_head": xh, "theta_out": np.zeros(n)}
+
+
 class DelaylessRegionController(Block):
     """Region ``i``'s part ``W^(i)`` of the full-band feed-forward filter of its actuator.
 
@@ -174,17 +193,10 @@ class DelaylessRegionController(Block):
         th = np.zeros(self.n_taps) if theta0 is None else float_array(self, "theta0", theta0, 1)
         if th.shape != (self.n_taps,):
             raise fail(self, "theta0", f"a vector of n_taps = {self.n_taps} taps", th.shape)
-        al, ah = line_state(self.n_taps - 1)
-        xl, xh = line_state(self.n_taps - 1)
+        inputs, outputs = _part_ports(self.n_taps, model_inputs=False)
         super().__init__(
-            inputs=[
-                Port("a", 1),
-                Port("x", 1, feedthrough=False),
-                Port("e", 1, feedthrough=False),
-                Port("enable", 1, feedthrough=False),
-                Port("excited", 1, feedthrough=False),
-            ],
-            outputs=[Port("u", 1), Port("theta", self.n_taps)],
+            inputs=inputs,
+            outputs=outputs,
             params={
                 "mu": np.array([mu]),
                 "leak": np.array([leak]),
@@ -195,12 +207,8 @@ class DelaylessRegionController(Block):
             },
             state={
                 **sup_state,
+                **_part_lines(self.n_taps),
                 "theta": th.copy(),
-                "a_line": al,
-                "a_head": ah,
-                "x_line": xl,
-                "x_head": xh,
-                "theta_out": np.zeros(self.n_taps),
                 "count": np.zeros(1, dtype=np.int64),
                 "coef": np.zeros(V.shape[1]),
             },
@@ -362,19 +370,10 @@ class DelaylessRegionFxRLS(Block):
         if th.shape != (n,):
             raise fail(self, "theta0", f"a vector of L = {n} taps", th.shape)
         c = V.T @ th
-        al, ah = line_state(n - 1)
-        xl, xh = line_state(n - 1)
+        inputs, outputs = _part_ports(n, model_inputs=True)
         super().__init__(
-            inputs=[
-                Port("a", 1),
-                Port("x", 1, feedthrough=False),
-                Port("e", 1, feedthrough=False),
-                Port("y", 1, feedthrough=False),
-                Port("w", n, feedthrough=False),
-                Port("enable", 1, feedthrough=False),
-                Port("excited", 1, feedthrough=False),
-            ],
-            outputs=[Port("u", 1), Port("theta", n)],
+            inputs=inputs,
+            outputs=outputs,
             params={
                 "basis": np.ascontiguousarray(V),
                 "lam": np.array([lam]),
@@ -393,11 +392,7 @@ class DelaylessRegionFxRLS(Block):
                 "started": np.zeros(1, dtype=np.int64),
                 "cap": np.zeros(1),
                 "count": np.zeros(1, dtype=np.int64),
-                "a_line": al,
-                "a_head": ah,
-                "x_line": xl,
-                "x_head": xh,
-                "theta_out": np.zeros(n),
+                **_part_lines(n),
             },
             fs=fs,
         )
