@@ -143,5 +143,15 @@ def test_option_and_name_mistakes_are_config_errors_naming_the_key():
         load_compare_config(None, {"compare.model_mu": 2.5})
     with pytest.raises(ConfigError, match="compare.n_taps"):
         load_compare_config(None, {"compare.n_taps": 1.5})
+    with pytest.raises(ConfigError, match="compare.delayless_update must be one of 'rls', 'nlms'"):
+        load_compare_config(None, {"compare.delayless_update": "lms"})
+    with pytest.raises(ConfigError, match="compare.delayless_lam must be in \\(0, 1\\]"):
+        load_compare_config(None, {"compare.delayless_lam": 1.5})
+    with pytest.raises(ConfigError, match="compare.delayless_every"):
+        load_compare_config(None, {"compare.delayless_every": 0})
+    _, dl = load_compare_config(
+        None, {"compare.delayless_update": "nlms", "compare.delayless_mu": 0.01}
+    )
+    assert (dl["delayless_update"], dl["delayless_mu"]) == ("nlms", 0.01)
     cfg, opts = load_compare_config(None, {"compare.excitation": {"vcm": 0.5, "ma": 0.2}})
     assert opts["excitation"] == {"vcm": 0.5, "ma": 0.2}
