@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Block, Port, fail, finite_float, float_array, kernel, positive_float, whole
+from .fxnlms import fir_on_line_output
 from .lines import line_push, line_state
 from .rls import rls_settings, rls_step
 from .supervision import (
@@ -19,32 +20,12 @@ from .supervision import (
 )
 
 
-@kernel
-def _delayless_output(k, p, s, a):
-    theta, al, ah, out = s.theta, s.a_line, s.a_head, s.theta_out
-    acc = theta[0] * a
-    for j in range(1, theta.shape[0]):
-        acc += theta[j] * al[np.uint64(ah[0] + j - 1)]
-    for j in range(theta.shape[0]):
-        out[j] = theta[j]
-    return (acc, out)
-
-
 @kernel(inline=False)
 def _project(theta, basis, coef):
     """``theta = V V' theta``: the taps' component in the span of the orthonormal columns of
     ``V`` (the region's band), the rest dropped. Called once per ``project_every`` samples."""
-    n, m = basis.shape
-    for c in range(m):
-        acc = 0.0
-        for j in range(n):
-            acc += basis[j, c] * theta[j]
-        coef[c] = acc
-    for j in range(n):
-        acc = 0.0
-        for c in range(m):
-            acc += basis[j, c] * coef[c]
-        theta[j] = acc
+    _coefficients(coef, basis, theta)
+    _taps_from_coefficients(theta, basis, coef)
 
 
 @kernel
@@ -71,6 +52,26 @@ def _delayless_update(k, p, s, a, x, e, enable, excited):
     supervise(k, p, s, e, y_hat, excited)
     line_push(al, ah, a)
     line_push(xl, xh, x)
+
+
+def _orthonormal_basis(owner, basis, n_taps: int | None = None) -> np.ndarray:
+    """``basis`` checked: an ``(L, m)`` matrix (``L = n_taps`` when given), ``1 <= m <= L``,
+    with orthonormal columns."""
+    V = float_array(owner, "basis", basis, 2)
+    rows = V.shape[0] if n_taps is None else n_taps
+    if V.shape[0] != rows or not 1 <= V.shape[1] <= rows:
+        raise fail(owner, "basis", f"an ({rows}, m) matrix with 1 <= m <= {rows}", V.shape)
+    if not np.allclose(V.T @ V, np.eye(V.shape[1]), atol=1e-9):
+        raise fail(owner, "basis", "a matrix with orthonormal columns", "V' V != I")
+    return np.ascontiguousarray(V)
+
+
+def _initial_taps(owner, theta0, n: int) -> np.ndarray:
+    """``theta0`` checked (``n`` taps), zeros when ``None``."""
+    th = np.zeros(n) if theta0 is None else float_array(owner, "theta0", theta0, 1)
+    if th.shape != (n,):
+        raise fail(owner, "theta0", f"a vector of {n} taps", th.shape)
+    return th.copy()
 
 
 def _part_ports(n: int, *, model_inputs: bool) -> tuple[list[Port], list[Port]]:
@@ -141,7 +142,7 @@ class DelaylessRegionController(Block):
     The builder reads :attr:`input_band` to wire ``a`` to the full-band signal.
     """
 
-    output_kernel = _delayless_output
+    output_kernel = fir_on_line_output
     update_kernel = _delayless_update
 
     input_band = "fullband"
@@ -182,17 +183,9 @@ class DelaylessRegionController(Block):
         if basis is None:
             V, every = np.zeros((self.n_taps, 1)), 0
         else:
-            V = float_array(self, "basis", basis, 2)
-            if V.shape[0] != self.n_taps or not 1 <= V.shape[1] <= self.n_taps:
-                raise fail(
-                    self, "basis", f"an ({self.n_taps}, m) matrix, 1 <= m <= {self.n_taps}", V.shape
-                )
-            if not np.allclose(V.T @ V, np.eye(V.shape[1]), atol=1e-9):
-                raise fail(self, "basis", "a matrix with orthonormal columns", "V' V != I")
+            V = _orthonormal_basis(self, basis, self.n_taps)
             every = whole(self, "project_every", project_every, 1)
-        th = np.zeros(self.n_taps) if theta0 is None else float_array(self, "theta0", theta0, 1)
-        if th.shape != (self.n_taps,):
-            raise fail(self, "theta0", f"a vector of n_taps = {self.n_taps} taps", th.shape)
+        th = _initial_taps(self, theta0, self.n_taps)
         inputs, outputs = _part_ports(self.n_taps, model_inputs=False)
         super().__init__(
             inputs=inputs,
@@ -208,7 +201,7 @@ class DelaylessRegionController(Block):
             state={
                 **sup_state,
                 **_part_lines(self.n_taps),
-                "theta": th.copy(),
+                "theta": th,
                 "count": np.zeros(1, dtype=np.int64),
                 "coef": np.zeros(V.shape[1]),
             },
@@ -266,8 +259,20 @@ def _start_covariance(P, cap, p0, trace_max, power):
             P[i, j] = scale if i == j else 0.0
 
 
+@kernel
+def _coefficients(c, V, theta):
+    """``c = V' theta``."""
+    n, m = V.shape
+    for col in range(m):
+        acc = 0.0
+        for j in range(n):
+            acc += V[j, col] * theta[j]
+        c[col] = acc
+
+
 @kernel(inline=False)
 def _taps_from_coefficients(theta, V, c):
+    """``theta = V c``."""
     n, m = V.shape
     for j in range(n):
         acc = 0.0
@@ -280,12 +285,7 @@ def _taps_from_coefficients(theta, V, c):
 def _follow_revert(theta, V, c, started):
     """After the supervisor reverted the taps: the coefficients of the reverted taps, and a
     fresh covariance at the next update."""
-    n, m = V.shape
-    for col in range(m):
-        acc = 0.0
-        for j in range(n):
-            acc += V[j, col] * theta[j]
-        c[col] = acc
+    _coefficients(c, V, theta)
     started[0] = 0
 
 
@@ -330,7 +330,7 @@ class DelaylessRegionFxRLS(Block):
     (``W_act(k-1)``, width ``L``; the builder's ``w:{act}`` sums the parts' ``theta``).
     """
 
-    output_kernel = _delayless_output
+    output_kernel = fir_on_line_output
     update_kernel = _delayless_rls_update
 
     input_band = "fullband"
@@ -351,10 +351,8 @@ class DelaylessRegionFxRLS(Block):
         supervisor_max_strikes: int = DEFAULT_MAX_STRIKES,
         fs=None,
     ) -> None:
-        V = float_array(self, "basis", basis, 2)
+        V = _orthonormal_basis(self, basis)
         n, m = V.shape
-        if not (n >= 1 and 1 <= m <= n) or not np.allclose(V.T @ V, np.eye(m), atol=1e-9):
-            raise fail(self, "basis", "an (L, m) matrix with orthonormal columns, m <= L", V.shape)
         self.n_taps = n
         lam, p0, tmax = rls_settings(self, lam, p0, trace_max)
         every = whole(self, "every", every, 1)
@@ -366,16 +364,13 @@ class DelaylessRegionFxRLS(Block):
             reopen=supervisor_reopen,
             max_strikes=supervisor_max_strikes,
         )
-        th = np.zeros(n) if theta0 is None else float_array(self, "theta0", theta0, 1)
-        if th.shape != (n,):
-            raise fail(self, "theta0", f"a vector of L = {n} taps", th.shape)
-        c = V.T @ th
+        c = V.T @ _initial_taps(self, theta0, n)
         inputs, outputs = _part_ports(n, model_inputs=True)
         super().__init__(
             inputs=inputs,
             outputs=outputs,
             params={
-                "basis": np.ascontiguousarray(V),
+                "basis": V,
                 "lam": np.array([lam]),
                 "p0": np.array([p0]),
                 "trace_max": np.array([tmax]),

@@ -20,7 +20,9 @@ from .supervision import (
 
 
 @kernel
-def _nlms_ctrl_output(k, p, s, a):
+def fir_on_line_output(k, p, s, a):
+    """``u = theta' [a(k), a(k-1), ...]`` (the past samples in ``s.a_line``) and ``theta``
+    copied to the output ``s.theta_out``: the output of an FIR controller whose taps adapt."""
     theta, al, ah, out = s.theta, s.a_line, s.a_head, s.theta_out
     acc = theta[0] * a
     for j in range(1, theta.shape[0]):
@@ -78,7 +80,7 @@ class FxNLMSController(Block):
     (theta_Q(k-1)). State ``mu`` holds the current step size.
     """
 
-    output_kernel = _nlms_ctrl_output
+    output_kernel = fir_on_line_output
     update_kernel = _nlms_ctrl_update
 
     def __init__(

@@ -42,7 +42,7 @@ def config(case: str, seed: int, root: Path):
     if case == "paper":
         return load_config(root / "examples" / "paper.toml", {"seed": seed})
     if case == "builtin":
-        return None
+        return default_config({"seed": seed})
     table = rb.case_table(case, "paper", seed, root=root, overrides=rb.ROBUST_DEFAULT)
     return from_table(table, base=root, source=f"<{case}>")
 
@@ -50,7 +50,6 @@ def config(case: str, seed: int, root: Path):
 def mapped_bound(cfg) -> float:
     """The delayless structure's own least-squares bound on the run's signals and window
     (each region's part in its band basis, on its actuator only: the mapping's ceiling)."""
-    cfg = default_config() if cfg is None else cfg
     spec = cfg.spec
     a, d = draw_signals(cfg)
     start = evaluation_window(a.size, -1, cfg.evaluation).start
@@ -152,12 +151,12 @@ def main(argv=None) -> int:
         for seed in args.seeds:
             cfg = config(case, seed, root)
             if args.mapped_only:
-                bound = mapped_bound(cfg if cfg is not None else default_config({"seed": seed}))
+                bound = mapped_bound(cfg)
                 mapped.append({"case": case, "seed": seed, "delayless_mapped_64": bound})
                 print(f"{case:<10} seed {seed}  delayless mapped bound {bound:+.2f} dB", flush=True)
                 (out / "mapped.json").write_text(json.dumps({"bounds": mapped}, indent=1))
                 continue
-            res = compare(cfg, args.algorithms, seed=seed if cfg is None else None)
+            res = compare(cfg, args.algorithms)
             for alg, row in res["algorithms"].items():
                 runs.append({"case": case, "seed": seed, "algorithm": alg, **row})
                 print(

@@ -311,7 +311,7 @@ def _add_region(
     if ctrl.input("excited") is not None:
         g.connect("scheduler.excited", f"{ctn}.excited")
     if ctrl.input("y") is not None:
-        # the model's estimate of the controller's own contribution to e_i: R_hat_i H_i u_i
+        # the model's estimate of the actuator's contribution to e_i: R_hat_i H_i u_act
         g.add(f"bank_y{i}", blocks.FIRBank(h[None, :]))
         g.connect(f"u:{act}", f"bank_y{i}.in")
         g.add(f"yref{i}", _reference(factories, r, i, spec))
@@ -470,9 +470,9 @@ def _rls_controller(r, i, spec, **kw):
 
 
 def _delayless_controller(r, i, spec, **kw):
-    from .delayless import DelaylessControllers
+    from .delayless import delayless_controller  # it imports this module
 
-    return DelaylessControllers(**kw)(r, i, spec)
+    return delayless_controller(r, i, spec, **kw)
 
 
 VARIANTS = {
@@ -511,10 +511,11 @@ VARIANTS = {
             "FxNLMSController (parameters mu, delta, decay, decay_every)",
         ),
         "delayless": (
-            lambda r, i, spec, **kw: _delayless_controller(r, i, spec, **kw),
-            "DelaylessRegionController: an n_q-tap part of a full-band FIR on a, adapted by "
-            "NLMS on x_i, e_i, projected on the region's band (parameters mu, leak, delta, "
-            "floor_db, project_every)",
+            _delayless_controller,
+            "an n_q-tap part of a full-band FIR on a, adapted in the region's band basis: "
+            "DelaylessRegionFxRLS (update = 'rls'; lam, p0, every) or "
+            "DelaylessRegionController (update = 'nlms'; mu, leak, delta, project_every); "
+            "floor_db sets the basis",
         ),
     },
 }

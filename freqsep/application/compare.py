@@ -56,6 +56,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import blocks
 from ..graphs.errors import NonFiniteError
 from ..library import evaluation, lti
 from ..library.evaluation import (
@@ -331,12 +332,7 @@ def fullband_parameters(
 
 def draw_signals(cfg: RunConfig, chunk: int = 262_144) -> tuple[np.ndarray, np.ndarray]:
     """``a`` and ``d`` of the config's scenario, the arrays :func:`compare` runs every
-    algorithm on."""
-    return _signals(cfg, chunk)
-
-
-def _signals(cfg: RunConfig, chunk: int) -> tuple[np.ndarray, np.ndarray]:
-    """``a`` and ``d`` of the config's scenario, as :func:`~freqsep.application.experiment.
+    algorithm on, as :func:`~freqsep.application.experiment.
     run_experiment` draws them (the same stream, prepared, read in the same chunks)."""
     spec = cfg.spec
     n = int(spec.samples)
@@ -414,14 +410,19 @@ def _run_delayless(
     spec = delayless_spec(cfg.spec, taps=int(options.get("n_taps", DEFAULT_TAPS)), **kw)
     built = frequency_separation(spec, a, d)
     sim, rec, seconds = _timed_run(built.graph, a.size, "delayless")
-    ctrls = [sim.state(built.names.controller(i)) for i in range(len(spec.regions))]
+    parts = [built.graph.blocks[built.names.controller(i)] for i in range(len(spec.regions))]
     info = {
         "ns_per_sample": 1e9 * seconds / a.size,
         # the identifiers' parameters, and per region part its basis coefficients (RLS) or
         # its taps (NLMS)
         "adapted_parameters": int(
             sum(x.n_a + x.n_b + x.n_m for x in spec.regions)
-            + sum(c["coef"].size if "P" in c else c["theta"].size for c in ctrls)
+            + sum(
+                c.state["coef"].size
+                if isinstance(c, blocks.DelaylessRegionFxRLS)
+                else c.state["theta"].size
+                for c in parts
+            )
         ),
         "sim": sim,
         "built": built,
@@ -579,7 +580,7 @@ def compare(
         f"{', '.join(names)}"
     )
     say("preparing the signals ...")
-    a, d = _signals(cfg, chunk)
+    a, d = draw_signals(cfg, chunk)
     start = evaluation.evaluation_window(n, -1, cfg.evaluation).start
     w = slice(start, n)
     say("computing the least-squares bounds ...")

@@ -3,19 +3,21 @@ with a full-band FIR per actuator in the signal path instead of the subband ``W_
 
 :func:`delayless_spec` turns a FREQ_SEPA spec into the delayless one; the graph is then
 :func:`~freqsep.application.builder.frequency_separation`'s, with every region's controller a
-:class:`~freqsep.blocks.DelaylessRegionController`::
+part ``W^(i) = V_i c_i`` of its actuator's full-band filter (:func:`delayless_controller`;
+by default :class:`~freqsep.blocks.DelaylessRegionFxRLS`)::
 
     u_act(k) = sum_{i of act} W^(i)(k-1)^T [a(k), ..., a(k-L+1)]
-    W^(i)    -= mu phi_i e_i / (delta + ||phi_i||^2),   phi_i = [x_i(k), ..., x_i(k-L+1)]
+    every 4 samples: c_i <- c_i - RLS gain(V_i^T phi_i) e_m,   phi_i = [x_i(k), ..., x_i(k-L+1)]
+    e_m = e_i - R_hat_i H_i u_act + W_act^T phi_i               (modified filtered-x error)
 
-with ``x_i = R_hat_i H_i a`` through the region's identified ARX model and ``e_i = H_i e``:
-a multiband-structured filtered-x NLMS update of the full-band filter ``W_act = sum_i W^(i)``
-(no weight transform, no bank delay in the control path). The schedule is the tracking one:
-the regions are identified one after the other (``warmup`` samples each, with their
-excitation, as FREQ_SEPA does), each region's part starts adapting when its model is ready
-and keeps adapting (``dwell`` samples before the next region's identification starts), so
-the whole schedule takes ``n_regions (warmup + dwell)`` samples. Each part is supervised on
-its own band (:mod:`freqsep.blocks.supervision`).
+with ``x_i = R_hat_i H_i a`` through the region's identified ARX model, ``e_i = H_i e`` and
+``V_i`` the region's band basis (:func:`band_basis`): no weight transform, no bank delay in
+the control path. The schedule is the tracking one: the regions are identified one after
+the other (``warmup`` samples each, with their excitation, as FREQ_SEPA does), each region's
+part starts adapting when its model is ready and keeps adapting (``dwell`` samples before the
+next region's identification starts), so the whole schedule takes ``n_regions (warmup +
+dwell)`` samples. Each part is supervised on its own band (:mod:`freqsep.blocks.supervision`).
+:func:`mapped_bound_db` is the structure's own least-squares bound.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ import numpy as np
 import scipy.linalg
 
 from .. import blocks
-from .builder import region_filters, supervisor_options
+from .builder import region_filters, supervisor_options, variant
 from .spec import FreqSepSpec, SpecError
 
 DEFAULT_TAPS = 64
@@ -102,71 +104,44 @@ UPDATES = ("rls", "nlms")
 band basis) or ``"nlms"`` (:class:`~freqsep.blocks.DelaylessRegionController`)."""
 
 
-class DelaylessControllers:
-    """The ``spec.blocks["controller"]`` factory of the delayless controller: region ``i``'s
-    part with its band basis (:func:`band_basis` of the region's filter), adapted by
-    ``update`` (:data:`UPDATES`). ``mu``, ``leak`` (NLMS) and ``lam`` (RLS) are one number or
-    one per region. Picklable."""
-
-    def __init__(
-        self,
-        *,
-        update: str = "rls",
-        mu: float | Sequence[float] = DEFAULT_MU,
-        leak: float | Sequence[float] = DEFAULT_LEAK,
-        delta: float = 1e-12,
-        lam: float | Sequence[float] = DEFAULT_LAM,
-        p0: float = DEFAULT_P0,
-        every: int = DEFAULT_EVERY,
-        floor_db: float | None = DEFAULT_BAND_FLOOR_DB,
-        project_every: int = DEFAULT_PROJECT_EVERY,
-    ) -> None:
-        if update not in UPDATES:
-            raise SpecError(f"delayless.update: one of {', '.join(UPDATES)}, got {update!r}")
-        if update == "rls" and floor_db is None:
-            raise SpecError("delayless.floor_db: the RLS update needs a band basis (a number)")
-        self.update, self.mu, self.leak, self.delta = update, mu, leak, float(delta)
-        self.lam, self.p0, self.every = lam, float(p0), int(every)
-        self.floor_db, self.project_every = floor_db, int(project_every)
-
-    def __call__(self, r, i: int, spec: FreqSepSpec):
-        n = len(spec.regions)
-        basis = None
-        if self.floor_db is not None:
-            H = region_filters(spec)[0]
-            basis = band_basis(H, i, r.n_q, floor_db=float(self.floor_db))
-        try:
-            if self.update == "rls":
-                return blocks.DelaylessRegionFxRLS(
-                    basis,
-                    lam=_one(self.lam, i, n, "lam"),
-                    p0=self.p0,
-                    every=self.every,
-                    **supervisor_options(spec),
-                )
-            return blocks.DelaylessRegionController(
-                r.n_q,
-                mu=_one(self.mu, i, n, "mu"),
-                leak=_one(self.leak, i, n, "leak"),
-                delta=self.delta,
-                basis=basis,
-                project_every=self.project_every,
-                **supervisor_options(spec),
-            )
-        except blocks.BlockError as exc:
-            raise SpecError(f"delayless, regions[{i}]: {exc}") from None
-
-    def __repr__(self) -> str:
-        keys = ("update", "mu", "leak", "delta", "lam", "p0", "every", "floor_db", "project_every")
-        return "DelaylessControllers(" + ", ".join(f"{k}={getattr(self, k)!r}" for k in keys) + ")"
-
-
-def _one(value, i: int, n: int, key: str) -> float:
-    if isinstance(value, (list, tuple)):
-        if len(value) != n:
-            raise SpecError(f"delayless.{key}: {len(value)} values for {n} regions")
-        return float(value[i])
-    return float(value)
+def delayless_controller(
+    r,
+    i: int,
+    spec: FreqSepSpec,
+    *,
+    update: str = "rls",
+    mu: float = DEFAULT_MU,
+    leak: float = DEFAULT_LEAK,
+    delta: float = 1e-12,
+    lam: float = DEFAULT_LAM,
+    p0: float = DEFAULT_P0,
+    every: int = DEFAULT_EVERY,
+    floor_db: float | None = DEFAULT_BAND_FLOOR_DB,
+    project_every: int = DEFAULT_PROJECT_EVERY,
+):
+    """Region ``i``'s part of the delayless controller (the ``"delayless"`` controller variant,
+    :func:`~freqsep.application.builder.variant`, which resolves per-region lists): its band
+    basis (:func:`band_basis` of the region's filter) and its update (:data:`UPDATES`)."""
+    if update not in UPDATES:
+        raise SpecError(f"delayless.update: one of {', '.join(UPDATES)}, got {update!r}")
+    if update == "rls" and floor_db is None:
+        raise SpecError("delayless.floor_db: the RLS update needs a band basis (a number)")
+    basis = None
+    if floor_db is not None:
+        basis = band_basis(region_filters(spec)[0], i, r.n_q, floor_db=float(floor_db))
+    if update == "rls":
+        return blocks.DelaylessRegionFxRLS(
+            basis, lam=lam, p0=p0, every=every, **supervisor_options(spec)
+        )
+    return blocks.DelaylessRegionController(
+        r.n_q,
+        mu=mu,
+        leak=leak,
+        delta=delta,
+        basis=basis,
+        project_every=project_every,
+        **supervisor_options(spec),
+    )
 
 
 def delayless_spec(
@@ -185,8 +160,11 @@ def delayless_spec(
     every: int = DEFAULT_EVERY,
 ) -> FreqSepSpec:
     """``spec`` (FREQ_SEPA) as the delayless controller: every region's controller a
-    ``taps``-tap :class:`~freqsep.blocks.DelaylessRegionController` (NLMS step ``mu``,
-    regularisation ``delta``) on the full-band accelerometer, the tracking schedule with
+    ``taps``-tap part on the full-band accelerometer (:func:`delayless_controller`:
+    ``update = "rls"``, :class:`~freqsep.blocks.DelaylessRegionFxRLS` with ``lam``, ``p0``,
+    ``every``; ``"nlms"``, :class:`~freqsep.blocks.DelaylessRegionController` with ``mu``,
+    ``leak``, ``delta``, ``project_every``; ``floor_db`` sets the band bases; ``mu``,
+    ``leak`` and ``lam`` one number or one per region), and the tracking schedule with
     ``dwell`` samples of control before the next region's identification (see the module
     docstring). The identification (models, warm-up, excitation, listening phase) and the
     supervisors are ``spec``'s."""
@@ -199,20 +177,20 @@ def delayless_spec(
         check_every=int(dwell),
         joint_dwell=0,
     )
-    blocks = {
-        **dict(spec.blocks),
-        "controller": DelaylessControllers(
-            update=update,
-            mu=mu,
-            leak=leak,
-            delta=delta,
-            lam=lam,
-            p0=p0,
-            every=every,
-            floor_db=floor_db,
-            project_every=project_every,
-        ),
-    }
+    controller = variant(
+        "controller",
+        "delayless",
+        update=update,
+        mu=mu,
+        leak=leak,
+        delta=delta,
+        lam=lam,
+        p0=p0,
+        every=every,
+        floor_db=floor_db,
+        project_every=project_every,
+    )
+    blocks = {**dict(spec.blocks), "controller": controller}
     return spec.with_(
         name=f"{spec.name}_delayless", regions=regions, schedule=schedule, blocks=blocks
     )
