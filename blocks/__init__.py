@@ -17,6 +17,7 @@ from .joint import (
     FxRLSFollower,
     JointFxRLSController,
 )
+from .plantwatch import PlantWatch
 from .probe import Probe
 from .recorded_excitation import RecordedExcitation
 from .rls import RLS
@@ -48,6 +49,7 @@ __all__ = [
     "IIR",
     "StateSpace",
     "RLS",
+    "PlantWatch",
     "Probe",
     "SubbandIdentifier",
     "NLMSIdentifier",

@@ -12,10 +12,13 @@ from .supervision import (
     DEFAULT_MARGIN_DB,
     DEFAULT_MAX_STRIKES,
     DEFAULT_REOPEN,
+    DEFAULT_SPILL_MARGIN_DB,
     DEFAULT_WINDOW,
     adapting,
+    adapting_bands,
     contribution,
     supervise,
+    supervise_bands,
     supervisor_parts,
 )
 
@@ -233,6 +236,19 @@ def _ctrl_update(k, p, s, a, x, e, enable, excited):
     line_push(s.x_line, s.x_head, x)
 
 
+@kernel
+def _ctrl_update_bands(k, p, s, a, x, e, enable, excited, bands, command):
+    # _ctrl_update with the supervisor's band watch and probes
+    y_hat = 0.0
+    if p.sup_window[0] > 0:
+        y_hat = contribution(s.theta, x, s.x_line, s.x_head, s.delay[0])
+    if adapting_bands(s, enable):
+        _ctrl_step(p, s, x, e)
+    supervise_bands(k, p, s, e, y_hat, excited, bands, command)
+    line_push(s.a_line, s.a_head, a)
+    line_push(s.x_line, s.x_head, x)
+
+
 class FxRLSController(Block):
     """Region FIR feed-forward ``W_i`` adapted by filtered-x RLS (eq. uQi, ctrl:tha, ctrl:fq).
 
@@ -258,11 +274,16 @@ class FxRLSController(Block):
     re-adapts for ``supervisor_reopen`` samples (``F`` as it is: a fresh large covariance
     through a wrong model re-diverges at once); ``supervisor_window = 0`` turns it off (the paper's
     algorithm verbatim). State ``sup_events`` counts the reverts, ``sup_log`` their samples.
+    With ``supervisor_bands = N`` (the regions' count) and ``supervisor_slot = i`` it also
+    watches every band's PES for its control's spill and verifies a suspect window by a probe
+    before it reverts (input ``bands``; see :mod:`freqsep.blocks.supervision`).
 
     Ports: inputs ``a`` (a_i, feedthrough), ``x`` (x_i, no feedthrough), ``e`` (error, no
     feedthrough), ``enable`` (no feedthrough), ``excited`` (1.0 while an excitation is on: the
-    supervisor does not judge such windows; no feedthrough); outputs ``u`` (u_Qi) and ``theta``
-    (theta_Q(k-1)).
+    supervisor does not judge such windows; no feedthrough), and with ``supervisor_bands = N``
+    ``bands`` (width N: every region's subband PES, no feedthrough) and ``command`` (a
+    :class:`~freqsep.blocks.PlantWatch`'s: 1 mutes the taps, 2 resets them; no feedthrough);
+    outputs ``u`` (u_Qi) and ``theta`` (theta_Q(k-1)).
     """
 
     output_kernel = _ctrl_output
@@ -280,6 +301,9 @@ class FxRLSController(Block):
         supervisor_margin_db: float = DEFAULT_MARGIN_DB,
         supervisor_reopen: int = DEFAULT_REOPEN,
         supervisor_max_strikes: int = DEFAULT_MAX_STRIKES,
+        supervisor_bands: int = 0,
+        supervisor_slot: int = 0,
+        supervisor_spill_margin_db: float = DEFAULT_SPILL_MARGIN_DB,
         fs=None,
     ) -> None:
         self.n_q = whole(self, "n_q", n_q, 1)
@@ -291,7 +315,13 @@ class FxRLSController(Block):
             margin_db=supervisor_margin_db,
             reopen=supervisor_reopen,
             max_strikes=supervisor_max_strikes,
+            bands=supervisor_bands if supervisor_window else 0,
+            slot=supervisor_slot,
+            spill_margin_db=supervisor_spill_margin_db,
         )
+        watch = "sup_acc" in sup_state
+        if watch:
+            self.update_kernel = _ctrl_update_bands
         lam, p0, tmax = rls_settings(self, lam, p0, trace_max)
         if self.n_q == 1:
             self.output_kernel = _ctrl_output_scalar
@@ -304,6 +334,14 @@ class FxRLSController(Block):
                 Port("e", 1, feedthrough=False),
                 Port("enable", 1, feedthrough=False),
                 Port("excited", 1, feedthrough=False),
+                *(
+                    [
+                        Port("bands", sup_state["sup_acc"].size, feedthrough=False),
+                        Port("command", 1, feedthrough=False),
+                    ]
+                    if watch
+                    else []
+                ),
             ],
             outputs=[Port("u", 1), Port("theta", self.n_q)],
             params={

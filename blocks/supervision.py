@@ -32,6 +32,34 @@ adaptation state as it is. After
 control. :data:`CLEAR_AFTER` good windows in a row take one strike back. Every revert is counted
 (``sup_events``) and the first :data:`LOG_SIZE` samples at which one happened are logged
 (``sup_log``, -1 unused).
+
+**Watching every band, and probes** (``bands = N``, the number of regions, and ``slot = i``,
+this region's index; :func:`supervise_bands`, input ``bands`` = ``[e_0, ..., e_{N-1}]``). A
+region's control spills out of its band: its taps can amplify the edges of the band, where a
+neighbour's band lies, and a low-frequency spill is raised further by the actuator's gain there.
+Its own band then looks fine while a neighbour's is made worse, and the neighbour's supervisor,
+seeing its band worse, would revert the wrong region. So each supervisor also accumulates every
+band's power ``A_b = sum e_b^2`` and keeps ``R_b``, the band powers per sample of its last window
+with its taps at zero (``F_b``: the first such window's). A window is *spilling* if all bands
+together are worse, ``sum A / m > r sum R``, or a band ``b != i`` that held at least
+:data:`WATCH_SHARE` of ``sum F`` is, ``A_b / m > r_nb R_b`` (``r_nb = 10^(spill_margin_db /
+10)``); it is *suspect* if it is harmful as above or spilling. A suspect window is not punished
+at once: it is
+verified by a *probe*, an experiment. The region holds its taps, and at the start of the next
+window in its slot (``floor(k / window) mod N = i``: probes of different regions never overlap,
+so each measures its own region's effect alone) sets them to zero for one window. After
+:data:`PROBE_SETTLE` samples (the plant's response to the old taps) it measures the band powers
+``O_b`` without its control. The region is *guilty* if its own band was worse with its control,
+``A_i / m > r O_i``, or the window was spilling against ``O`` (``O`` in place of ``R``). Then
+its taps go to zero (a strike, counted and logged as a revert, and
+adaptation re-opens as above). Otherwise its taps are restored. Either way ``O`` becomes the new
+baseline ``B``, ``R`` (a fresh measurement of the PES without its control, which a drifting
+vibration makes stale). A probe during which an excitation comes on is abandoned and retried.
+While a probe is pending or running the region does not adapt. Only a loop diverging within a
+window whose own estimated contribution is far larger than the PES it should cancel,
+``sum y_hat^2 > K B m`` (:data:`OWN_EXCESS`), is reverted at once, without a probe. Probes are
+counted (``sup_probes``) and their start samples logged (``sup_probe_log``). A
+:class:`~freqsep.blocks.PlantWatch` checks all regions' control together (input ``command``).
 """
 
 from __future__ import annotations
@@ -53,6 +81,21 @@ DEFAULT_REOPEN = 100_000
 """Samples of re-opened adaptation after a revert."""
 DEFAULT_MAX_STRIKES = 4
 """Harmful windows in a row after which the region's control stays off."""
+DEFAULT_SPILL_MARGIN_DB = 1.0
+"""How much worse another band may be with a region's control than without it (dB): wider than
+the own band's margin, as the power of a band whose own control works fluctuates by about
+0.5 dB from one 20,000-sample window to the next."""
+WATCH_SHARE = 0.01
+"""Bands holding less than this share of the PES power without the region's control (its first
+measurement of it) are not watched for spill on their own (a margin below the 5 % of the
+robustness study's criterion); every band counts in the total."""
+PROBE_SETTLE = 1_000
+"""Samples at the start of a probe that are not measured (the plant's response to the old
+taps)."""
+OWN_EXCESS = 4.0
+"""A diverging window is blamed on the region without a probe when its own estimated
+contribution's power exceeds this many times the baseline PES (a controller that cancels its
+band's vibration contributes about 1 times it)."""
 
 
 def supervisor_parts(
@@ -63,9 +106,13 @@ def supervisor_parts(
     margin_db: float = DEFAULT_MARGIN_DB,
     reopen: int = DEFAULT_REOPEN,
     max_strikes: int = DEFAULT_MAX_STRIKES,
+    bands: int = 0,
+    slot: int = 0,
+    spill_margin_db: float = DEFAULT_SPILL_MARGIN_DB,
 ) -> tuple[dict, dict]:
     """The supervisor's ``(params, state)`` entries for a controller of ``n_q`` taps
-    (``window = 0``: no supervision)."""
+    (``window = 0``: no supervision); ``bands > 0``: it watches that many bands (its own is
+    ``slot``) and verifies by probes (:func:`supervise_bands`)."""
     window = whole(owner, "supervisor_window", window, 0)
     margin = finite_float(owner, "supervisor_margin_db", margin_db)
     if margin < 0:
@@ -92,6 +139,33 @@ def supervisor_parts(
         "sup_log": np.full(LOG_SIZE, -1, dtype=np.int64),
         "theta_good": np.zeros(n_q),
     }
+    bands = whole(owner, "supervisor_bands", bands, 0)
+    if bands:
+        slot = whole(owner, "supervisor_slot", slot, 0)
+        if slot >= bands:
+            raise fail(owner, "supervisor_slot", f"a band index < supervisor_bands = {bands}", slot)
+        spill = finite_float(owner, "supervisor_spill_margin_db", spill_margin_db)
+        if spill < 0:
+            raise fail(owner, "supervisor_spill_margin_db", "a margin >= 0 dB", spill_margin_db)
+        if window and window <= PROBE_SETTLE:
+            raise fail(
+                owner, "supervisor_window", f"more than {PROBE_SETTLE} samples to probe", window
+            )
+        params["sup_slot"] = np.array([slot, bands], dtype=np.int64)
+        params["sup_ratio_nb"] = np.array([10.0 ** (spill / 10.0)])
+        state.update(
+            {
+                "sup_y2": np.zeros(1),
+                "sup_acc": np.zeros(bands),
+                "sup_on": np.zeros(bands),
+                "sup_ref": np.zeros(bands),
+                "sup_first": np.zeros(bands),
+                "sup_probe": np.zeros(2, dtype=np.int64),
+                "sup_probes": np.zeros(1, dtype=np.int64),
+                "sup_probe_log": np.full(LOG_SIZE, -1, dtype=np.int64),
+                "theta_hold": np.zeros(n_q),
+            }
+        )
     return params, state
 
 
@@ -107,11 +181,9 @@ def contribution(theta, x, xl, xh, delay):
 
 
 @kernel
-def supervise(k, p, s, e, y_hat, excited):
-    """Accumulate one sample; at a window's end, or early for a diverging loop, judge the
-    window (:func:`judge_window`)."""
-    if p.sup_window[0] == 0:
-        return
+def _accumulate(p, s, e, y_hat, excited):
+    """Accumulate one sample; whether the window is to be judged now (at its end, or early for
+    a diverging loop)."""
     s.sup_e2[0] += e * e
     dd = e - y_hat
     s.sup_d2[0] += dd * dd
@@ -127,8 +199,66 @@ def supervise(k, p, s, e, y_hat, excited):
         # a diverging loop is judged as soon as its energy exceeds the whole window's allowance
         early = s.sup_e2[0] > p.sup_ratio[0] * s.sup_base[0] * p.sup_window[0] > 0.0
         if not (early and s.sup_dirty[0] == 0 and s.sup_moved[0] == 1):
-            return
-    judge_window(k, p, s)
+            return False
+    return True
+
+
+@kernel
+def supervise(k, p, s, e, y_hat, excited):
+    """Accumulate one sample; at a window's end, or early for a diverging loop, judge the
+    window (:func:`judge_window`)."""
+    if p.sup_window[0] == 0:
+        return
+    if _accumulate(p, s, e, y_hat, excited):
+        judge_window(k, p, s)
+
+
+@kernel
+def _restart(s):
+    s.sup_e2[0] = 0.0
+    s.sup_d2[0] = 0.0
+    s.sup_n[0] = 0
+    s.sup_moved[0] = 0
+
+
+@kernel
+def _restart_bands(s):
+    _restart(s)
+    s.sup_y2[0] = 0.0
+    acc = s.sup_acc
+    for b in range(acc.shape[0]):
+        acc[b] = 0.0
+
+
+@kernel
+def _keep(s):
+    """A window that was not harmful: its taps are the last good ones."""
+    theta, good = s.theta, s.theta_good
+    s.sup_streak[0] += 1
+    if s.sup_streak[0] >= CLEAR_AFTER and s.sup_strikes[0] > 0:
+        s.sup_strikes[0] -= 1
+        s.sup_streak[0] = 0
+    for j in range(theta.shape[0]):
+        good[j] = theta[j]
+
+
+@kernel
+def _strike(k, p, s, to_zero):
+    """Revert the taps (to the last good ones on a first strike, else to zero), log it, and
+    re-open adaptation (or switch the region off after ``max_strikes``)."""
+    theta, good = s.theta, s.theta_good
+    s.sup_streak[0] = 0
+    s.sup_strikes[0] += 1
+    strikes = s.sup_strikes[0]
+    back = strikes == 1 and not to_zero
+    for j in range(theta.shape[0]):
+        theta[j] = good[j] if back else 0.0
+        good[j] = theta[j]
+    n_ev = s.sup_events[0]
+    if n_ev < s.sup_log.shape[0]:
+        s.sup_log[n_ev] = k
+    s.sup_events[0] = n_ev + 1
+    s.sup_open[0] = p.sup_reopen[0] if strikes < p.sup_max_strikes[0] else -1
 
 
 @kernel(inline=False)
@@ -137,13 +267,9 @@ def judge_window(k, p, s):
 
     Called once per window, so it is compiled on its own rather than inlined into every
     controller of the graph loop."""
-    theta, good = s.theta, s.theta_good
     e2, d2, m = s.sup_e2[0], s.sup_d2[0], s.sup_n[0]
     dirty, moved = s.sup_dirty[0], s.sup_moved[0]
-    s.sup_e2[0] = 0.0
-    s.sup_d2[0] = 0.0
-    s.sup_n[0] = 0
-    s.sup_moved[0] = 0
+    _restart(s)
     if dirty > 0:
         s.sup_dirty[0] = dirty - 1
         return
@@ -152,24 +278,204 @@ def judge_window(k, p, s):
         return
     ratio, base = p.sup_ratio[0], s.sup_base[0]
     if not (e2 > ratio * d2 or (base > 0.0 and e2 > ratio * base * m)):
-        s.sup_streak[0] += 1
-        if s.sup_streak[0] >= CLEAR_AFTER and s.sup_strikes[0] > 0:
-            s.sup_strikes[0] -= 1
-            s.sup_streak[0] = 0
-        for j in range(theta.shape[0]):
-            good[j] = theta[j]
+        _keep(s)
         return
-    s.sup_streak[0] = 0
-    s.sup_strikes[0] += 1
-    strikes = s.sup_strikes[0]
+    _strike(k, p, s, False)
+
+
+@kernel
+def _spilled(power, ref, first, slot, ratio, ratio_nb):
+    """Whether ``power`` (band powers with the region's control) is worse than ``ref``
+    (without it) over all bands together (``ratio``), or in a band other than ``slot`` that
+    held at least WATCH_SHARE of ``first``, the first band powers measured without it
+    (``ratio_nb``)."""
+    total, total_ref, total_first = 0.0, 0.0, 0.0
+    for b in range(ref.shape[0]):
+        total += power[b]
+        total_ref += ref[b]
+        total_first += first[b]
+    if total > ratio * total_ref > 0.0:
+        return True
+    for b in range(ref.shape[0]):
+        if b != slot and ref[b] > 0.0 and first[b] >= WATCH_SHARE * total_first:
+            if power[b] > ratio_nb * ref[b]:
+                return True
+    return False
+
+
+@kernel
+def _new_reference(s, power):
+    """Band powers measured without the region's control: the reference ``R``, and the first
+    such measurement, whose shares say which bands are watched."""
+    ref, first = s.sup_ref, s.sup_first
+    seen = 0.0
+    for b in range(ref.shape[0]):
+        ref[b] = power[b]
+        seen += first[b]
+    if seen == 0.0:
+        for b in range(ref.shape[0]):
+            first[b] = power[b]
+
+
+@kernel
+def supervise_bands(k, p, s, e, y_hat, excited, bands, command):
+    """:func:`supervise`, watching every band's PES ``bands`` and verifying a suspect window by
+    a probe (see the module docstring); ``command`` from a
+    :class:`~freqsep.blocks.PlantWatch` mutes the taps (1) or resets them (2)."""
+    if p.sup_window[0] == 0:
+        return
+    c = int(command + 0.5)
+    if c == 1 or s.sup_probe[0] == 3:
+        if follow_command(k, p, s, c):
+            return
+    if s.sup_probe[0] == 2:
+        _probe_sample(k, p, s, e, excited, bands)
+        return
+    if s.sup_probe[0] == 1 and s.sup_dirty[0] == 0 and excited < 0.5:
+        w = p.sup_window[0]
+        if k % w == 0 and (k // w) % p.sup_slot[1] == p.sup_slot[0]:
+            start_probe(k, p, s)
+            _probe_sample(k, p, s, e, excited, bands)
+            return
+    acc = s.sup_acc
+    for b in range(acc.shape[0]):
+        acc[b] += bands[b] * bands[b]
+    s.sup_y2[0] += y_hat * y_hat
+    if _accumulate(p, s, e, y_hat, excited):
+        judge_bands(k, p, s)
+
+
+@kernel(inline=False)
+def judge_bands(k, p, s):
+    """:func:`judge_window` with the band watch: a suspect window asks for a probe; only a
+    diverging loop that its own contribution explains is reverted at once."""
+    e2, d2, m, y2 = s.sup_e2[0], s.sup_d2[0], s.sup_n[0], s.sup_y2[0]
+    dirty, moved = s.sup_dirty[0], s.sup_moved[0]
+    _restart(s)
+    s.sup_y2[0] = 0.0
+    acc, on, ref = s.sup_acc, s.sup_on, s.sup_ref
+    for b in range(acc.shape[0]):
+        on[b] = acc[b] / m
+        acc[b] = 0.0
+    if dirty > 0:
+        s.sup_dirty[0] = dirty - 1
+        return
+    if moved == 0:
+        s.sup_base[0] = e2 / m
+        _new_reference(s, on)
+        return
+    if s.sup_probe[0] == 1:
+        return  # the taps are held until the probe: this window is the one it is compared with
+    ratio, base = p.sup_ratio[0], s.sup_base[0]
+    harmful = e2 > ratio * d2 or (base > 0.0 and e2 > ratio * base * m)
+    spill = _spilled(on, ref, s.sup_first, p.sup_slot[0], ratio, p.sup_ratio_nb[0])
+    if not (harmful or spill):
+        _keep(s)
+        return
+    if m < p.sup_window[0] and y2 > OWN_EXCESS * base * m:
+        _strike(k, p, s, False)
+        return
+    s.sup_probe[0] = 1
+
+
+@kernel(inline=False)
+def follow_command(k, p, s, c):
+    """A PlantWatch probe (``c == 1``: hold the taps, output zero) or its end (restore them;
+    ``c == 2``: then zero them as a strike; ``c == 3``: and switch the region off). Whether the
+    supervisor is muted this sample."""
+    theta, hold = s.theta, s.theta_hold
+    if c == 1:
+        if s.sup_probe[0] == 3:
+            return True
+        if s.sup_probe[0] == 2:
+            abandon_probe(s)
+        for j in range(theta.shape[0]):
+            hold[j] = theta[j]
+            theta[j] = 0.0
+        s.sup_probe[0] = 3
+        return True
     for j in range(theta.shape[0]):
-        theta[j] = good[j] if strikes == 1 else 0.0
-        good[j] = theta[j]
-    n_ev = s.sup_events[0]
-    if n_ev < s.sup_log.shape[0]:
-        s.sup_log[n_ev] = k
-    s.sup_events[0] = n_ev + 1
-    s.sup_open[0] = p.sup_reopen[0] if strikes < p.sup_max_strikes[0] else -1
+        theta[j] = hold[j]
+    s.sup_probe[0] = 0
+    _restart_bands(s)
+    if c == 2:
+        _strike(k, p, s, True)
+    elif c == 3:
+        _strike(k, p, s, True)
+        s.sup_open[0] = -1
+    return False
+
+
+@kernel(inline=False)
+def start_probe(k, p, s):
+    """Hold the taps and set them to zero for one window."""
+    theta, hold = s.theta, s.theta_hold
+    for j in range(theta.shape[0]):
+        hold[j] = theta[j]
+        theta[j] = 0.0
+    s.sup_probe[0] = 2
+    s.sup_probe[1] = 0
+    _restart_bands(s)
+    n_p = s.sup_probes[0]
+    if n_p < s.sup_probe_log.shape[0]:
+        s.sup_probe_log[n_p] = k
+    s.sup_probes[0] = n_p + 1
+
+
+@kernel
+def _probe_sample(k, p, s, e, excited, bands):
+    s.sup_probe[1] += 1
+    if excited > 0.5:
+        abandon_probe(s)
+        return
+    if s.sup_probe[1] > PROBE_SETTLE:
+        s.sup_e2[0] += e * e
+        s.sup_n[0] += 1
+        acc = s.sup_acc
+        for b in range(acc.shape[0]):
+            acc[b] += bands[b] * bands[b]
+    if s.sup_probe[1] >= p.sup_window[0]:
+        finish_probe(k, p, s)
+
+
+@kernel(inline=False)
+def abandon_probe(s):
+    """An excitation came on during the probe: restore the taps and retry at a later slot."""
+    theta, hold = s.theta, s.theta_hold
+    for j in range(theta.shape[0]):
+        theta[j] = hold[j]
+    s.sup_probe[0] = 1
+    s.sup_dirty[0] = 2
+    _restart_bands(s)
+
+
+@kernel(inline=False)
+def finish_probe(k, p, s):
+    """Judge the probe: guilty (its control made its band, or a watched band, worse) zeroes the
+    taps as a strike; otherwise they are restored. The probe is the new baseline."""
+    theta, hold = s.theta, s.theta_hold
+    acc, on, ref = s.sup_acc, s.sup_on, s.sup_ref
+    m = s.sup_n[0]
+    slot, ratio = p.sup_slot[0], p.sup_ratio[0]
+    for b in range(acc.shape[0]):
+        acc[b] = acc[b] / m
+    _new_reference(s, acc)
+    for b in range(acc.shape[0]):
+        acc[b] = 0.0
+    s.sup_base[0] = s.sup_e2[0] / m
+    _restart(s)
+    s.sup_y2[0] = 0.0
+    s.sup_probe[0] = 0
+    guilty = on[slot] > ratio * ref[slot] or _spilled(
+        on, ref, s.sup_first, slot, ratio, p.sup_ratio_nb[0]
+    )
+    for j in range(theta.shape[0]):
+        theta[j] = hold[j]
+    if guilty:
+        _strike(k, p, s, True)
+    else:
+        for j in range(theta.shape[0]):
+            s.theta_good[j] = theta[j]
 
 
 @kernel
@@ -182,3 +488,12 @@ def adapting(s, enable):
         s.sup_open[0] -= 1
         return True
     return enable > 0.5
+
+
+@kernel
+def adapting_bands(s, enable):
+    """:func:`adapting`, and not while a probe is pending or running (the taps it tests are
+    held)."""
+    if s.sup_probe[0] != 0:
+        return False
+    return adapting(s, enable)

@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import blocks
+from ..blocks.supervision import DEFAULT_SPILL_MARGIN_DB
 from ..graphs import Graph
 from ..library import lti
 from ..library.filterbank import cosine_modulated_bank
@@ -172,7 +173,8 @@ def frequency_separation(
     one_at_a_time = sched.mode in ("sequential", "tracking")
     e_one = sched.mode == "sequential" and not sched.supervised and not spec.auto_excitation
     g.add("bank_e", blocks.FIRBank(H, select=range(n_reg) if e_one else None))
-    if spec.auto_excitation and n_reg > 1:
+    if (spec.auto_excitation or sched.supervised) and n_reg > 1:
+        # every region's e_i, for the automatic excitation and the supervisors' band watch
         g.add("e_bands", blocks.Mux([1] * n_reg))
         for i in range(n_reg):
             g.connect(f"bank_e.out{i}", f"e_bands.in{i}")
@@ -310,6 +312,25 @@ def _add_region(
     g.connect(f"scheduler.adapt{i}", f"{ctn}.enable")
     if ctrl.input("excited") is not None:
         g.connect("scheduler.excited", f"{ctn}.excited")
+    if ctrl.input("bands") is not None:
+        g.connect("e_bands", f"{ctn}.bands")
+    if ctrl.input("command") is not None:
+        if "plant_watch" not in g.blocks:
+            s = spec.schedule
+            g.add(
+                "plant_watch",
+                # a reset zeroes every region: it needs a clear excess (1 dB), beyond the
+                # 0.3-0.5 dB by which a narrow peak's power varies from window to window
+                blocks.PlantWatch(
+                    len(spec.regions),
+                    window=s.supervisor_window,
+                    margin_db=max(s.supervisor_margin_db, DEFAULT_SPILL_MARGIN_DB),
+                    listen=s.listen,
+                ),
+            )
+            g.connect("e_bands", "plant_watch.bands")
+            g.connect("scheduler.excited", "plant_watch.excited")
+        g.connect("plant_watch", f"{ctn}.command")
     if ctrl.input("y") is not None:
         # the model's estimate of the actuator's contribution to e_i: R_hat_i H_i u_act
         g.add(f"bank_y{i}", blocks.FIRBank(h[None, :]))
@@ -458,14 +479,19 @@ def supervisor_options(spec: FreqSepSpec) -> dict:
 
 
 def _rls_controller(r, i, spec, **kw):
-    kind = blocks.FxRLSFollower if spec.schedule.joint_dwell > 0 else blocks.FxRLSController
+    joint = spec.schedule.joint_dwell > 0
+    kind = blocks.FxRLSFollower if joint else blocks.FxRLSController
+    watch = {}
+    if not joint and len(spec.regions) > 1:
+        # the supervisor watches every band for this region's spill, and probes (its slot: i)
+        watch = {"supervisor_bands": len(spec.regions), "supervisor_slot": i}
     return kind(
         r.n_q,
         lam=r.lambda_q,
         p0=r.p0_q,
         trace_max=r.trace_max,
         delay=error_delay(spec),
-        **{**supervisor_options(spec), **kw},
+        **{**supervisor_options(spec), **watch, **kw},
     )
 
 

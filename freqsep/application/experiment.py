@@ -339,10 +339,30 @@ def supervisor_report(sim, n_reg: int) -> dict[str, Any]:
                 "revert_samples": [int(x) for x in log[log >= 0]],
                 "switched_off": bool(ctrl["sup_open"][0] < 0),
             }
+        if "sup_probes" in ctrl:
+            plog = ctrl["sup_probe_log"]
+            entry["probes"] = int(ctrl["sup_probes"][0])
+            entry["probe_samples"] = [int(x) for x in plog[plog >= 0]]
         if "rejected" in xref:
             entry["rejected_model_samples"] = int(xref["rejected"][0])
         per_region.append(entry)
-    return {"events": sum(r["reverts"] for r in per_region), "regions": per_region}
+    out = {
+        "events": sum(r["reverts"] for r in per_region),
+        "probes": sum(r.get("probes", 0) for r in per_region),
+        "regions": per_region,
+    }
+    if "plant_watch" not in sim.blocks:
+        return out
+    watch = sim.state("plant_watch")
+    n = int(watch["probes"][0])
+    log = watch["log"][: min(n, watch["log"].size)]
+    out["plant_watch"] = {
+        "probes": n,
+        "resets": int(watch["resets"][0]),
+        "probe_samples": [int(abs(x)) for x in log],
+        "reset_samples": [int(-x) for x in log if x < 0],
+    }
+    return out
 
 
 def _explained(exc: NonFiniteError, built: FreqSepGraph, sim) -> NonFiniteError:

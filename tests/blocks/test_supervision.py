@@ -155,3 +155,110 @@ def test_supervisor_parameters_are_checked():
         blocks.FxRLSController(3, supervisor_window=-5)
     with pytest.raises(blocks.BlockError, match="supervisor_max_strikes"):
         blocks.FxNLMSController(3, supervisor_max_strikes=0)
+
+
+# -- the band watch and probes ---------------------------------------------------------------
+
+
+def _watch_loop(ctrl, a, d, d1, enable, spill, harm=None, command=None):
+    """Region 0 of two bands: e = d + R W a is its own band; the other band's PES is
+    e1 = d1 + spill * (R W a)(k-1) (its control leaking into band 1) + harm (something else
+    that makes band 1 worse). ``bands`` = [e, e1]."""
+    n = a.size
+    g = graphs.Graph(fs=1.0)
+    for name, x in (("a", a), ("d", d), ("d1", d1), ("en", enable), ("ex", np.zeros(n))):
+        g.add(name, blocks.ArraySource(x))
+    g.add("harm", blocks.ArraySource(np.zeros(n) if harm is None else harm))
+    g.add("W", ctrl)
+    g.add("R", blocks.FIR(PLANT))
+    g.add("Rx", blocks.FIR(PLANT))
+    g.add("S", blocks.FIR([0.0, spill]))
+    g.add("e", blocks.Sum("++"))
+    g.add("e1", blocks.Sum("+++"))
+    g.add("bands", blocks.Mux([1, 1]))
+    g.connect("a", "W.a")
+    g.chain("a", "Rx", "W.x")
+    g.chain("W.u", "R", "e.in1")
+    g.connect("d", "e.in0")
+    g.chain("R", "S", "e1.in1")
+    g.connect("d1", "e1.in0")
+    g.connect("harm", "e1.in2")
+    g.connect("e", "W.e")
+    g.connect("e", "bands.in0")
+    g.connect("e1", "bands.in1")
+    if ctrl.input("bands") is not None:
+        g.connect("bands", "W.bands")
+        g.add("cmd", blocks.ArraySource(np.zeros(n) if command is None else command))
+        g.connect("cmd", "W.command")
+    g.connect("en", "W.enable")
+    g.connect("ex", "W.excited")
+    for name, src in (("pe", "e"), ("pe1", "e1"), ("th", "W.theta")):
+        g.add(name, blocks.Probe())
+        g.connect(src, name)
+    sim = g.compile()
+    out = sim.run(n)
+    return out["pe"], out["pe1"], out["th"], sim.state("W")
+
+
+def _watching(slot=0, **kw):
+    return _rls(supervisor_bands=2, supervisor_slot=slot, **kw)
+
+
+def test_a_region_whose_control_spills_into_another_band_is_found_by_a_probe():
+    """The controller cancels its own band, but its output leaks into band 1 (1.5x R W a, one
+    sample late), making band 1 many dB worse. Its own supervisor without the band watch never
+    reverts; with it, the suspect window is verified by a probe in the region's slot (taps zero
+    for one window: band 1 recovers), the taps go to zero, and after max_strikes the region is
+    off: band 1 ends no worse than without the control."""
+    n = 40 * W
+    rng = np.random.default_rng(7)
+    a, d = _signals(n, seed=4)
+    d1 = 0.3 * rng.standard_normal(n)
+    enable = np.r_[np.zeros(W), np.ones(n - W)]
+    e, e1, th, st = _watch_loop(_rls(), a, d, d1, enable, spill=1.5)
+    assert st["sup_events"][0] == 0  # the own band alone looks fine
+    assert _power(e1[-10 * W :]) > 2.0 * _power(d1[-10 * W :])
+    e, e1, th, st = _watch_loop(_watching(), a, d, d1, enable, spill=1.5)
+    probes = st["sup_probe_log"][st["sup_probe_log"] >= 0]
+    assert st["sup_probes"][0] >= 1
+    assert np.all(probes % W == 0) and np.all((probes // W) % 2 == 0)  # slot 0 of 2
+    assert st["sup_events"][0] >= 1
+    log = st["sup_log"][st["sup_log"] >= 0]
+    assert log[0] == probes[0] + W - 1  # the strike is the probe's verdict
+    assert _power(e1[-10 * W :]) <= 1.12 * _power(d1[-10 * W :])  # within 0.5 dB of no control
+
+
+def test_a_region_whose_band_another_makes_worse_is_not_punished():
+    """Band 0's own control works; from 10 W on something else (uncorrelated with a) adds to the
+    PES of its band. Its window is then worse than the PES it measured without control. The
+    plain supervisor reverts its good taps; with the band watch a probe shows the taps are not
+    to blame: they are restored, nothing is reverted, and the probe is the new baseline."""
+    n, on = 30 * W, 10 * W
+    rng = np.random.default_rng(8)
+    a, d = _signals(n, seed=5)
+    harm = np.zeros(n)
+    harm[on:] = 1.5 * np.sqrt(_power(d)) * rng.standard_normal(n - on)
+    enable = np.r_[np.zeros(W), np.ones(n - W)]
+    d_harmed = d + harm
+    _, _, st = _loop(_rls(), a, d_harmed, enable)
+    assert st["sup_events"][0] >= 1  # the plain supervisor blames its own taps
+    e, _, th, st = _watch_loop(
+        _watching(), a, d_harmed, 0.3 * rng.standard_normal(n), enable, spill=0.0
+    )
+    assert st["sup_probes"][0] >= 1
+    probes = st["sup_probe_log"][st["sup_probe_log"] >= 0]
+    assert np.all((probes // W) % 2 == 0)  # slot 0 of 2
+    assert st["sup_events"][0] == 0
+    np.testing.assert_allclose(th[-1], TARGET, atol=0.1)  # still the cancelling taps
+    # the baseline is now the harmed PES without control, measured by the probe
+    assert st["sup_base"][0] == pytest.approx(_power(harm[on:] + d[on:]), rel=0.2)
+
+
+def test_band_watch_parameters_are_checked():
+    with pytest.raises(blocks.BlockError, match="supervisor_slot"):
+        _rls(supervisor_bands=2, supervisor_slot=2)
+    with pytest.raises(blocks.BlockError, match="supervisor_spill_margin_db"):
+        _rls(supervisor_bands=2, supervisor_spill_margin_db=-1.0)
+    with pytest.raises(blocks.BlockError, match="supervisor_window"):
+        blocks.FxRLSController(3, supervisor_window=500, supervisor_bands=2)
+    assert blocks.FxRLSController(3, supervisor_window=0, supervisor_bands=2).input("bands") is None

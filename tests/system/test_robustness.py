@@ -3,11 +3,10 @@ robust default (tracking schedule, automatic excitation, supervisors) on vibrati
 were not tuned on, seed 0, judged from the saved signals against an independent least-squares
 optimum. The whole study (both drives, 5 seeds) is ``python examples/robustness/study.py``.
 
-Stationary cases must meet every target of the robustness issue, except where the README's
-study table says they do not: the boundary peaks on the built-in drive reach 71 % of the bound
-on seed 0 (97 % on seeds 1-4), asserted at 70 %. The drifting case must not stop; its band and
-fraction targets are not met yet (see the README's robustness section), so they are not
-asserted here.
+Stationary cases must meet every target of the robustness issue. The drifting case must not
+stop, and no judged band may end worse than its floor (the supervisors' probes and the
+PlantWatch hold there); its fraction target (70 % of the last quarter's bound) is not met yet
+(see the README's robustness section), so it is not asserted here.
 """
 
 from __future__ import annotations
@@ -30,10 +29,8 @@ CASES = [
     ("drift", "paper"),
     ("fan", "builtin"),
     ("boundary", "builtin"),
+    ("drift", "builtin"),
 ]
-
-
-FRACTION = {("boundary", "builtin"): 0.70}  # measured 0.71 on seed 0 (README)
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -47,10 +44,10 @@ def test_robust_default_on_the_test_set(case, drive):
     r = rb.run_case(case, drive, 0, root=ROOT, overrides=ROBUST)
     assert r.stopped is None, r.stopped
     assert all(map(lambda x: x == x, r.per_band_db))  # finite figures (no NaN)
+    assert r.worst_band_margin_db >= 0.0, rb.row(r)
     if r.drifting:
         return
-    assert r.worst_band_margin_db >= 0.0, rb.row(r)
-    assert r.fraction >= FRACTION.get((case, drive), rb.STATIONARY_FRACTION), rb.row(r)
+    assert r.fraction >= rb.STATIONARY_FRACTION, rb.row(r)
 
 
 def test_the_judge_fails_a_run_worse_than_no_control():

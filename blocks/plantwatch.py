@@ -1,0 +1,172 @@
+"""PlantWatch: the check of all regions' control together, by probes with every region off."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Block, Port, fail, finite_float, kernel, whole
+from .supervision import DEFAULT_MARGIN_DB, DEFAULT_SPILL_MARGIN_DB, DEFAULT_WINDOW, PROBE_SETTLE
+from .supervision import WATCH_SHARE as SHARE
+
+MUTE = 1.0
+"""``command`` while every watching controller holds its taps and outputs zero (a probe)."""
+RESET = 2.0
+"""``command`` for the one sample after a probe that found the control harmful: every watching
+controller sets its taps to zero (a strike of its supervisor) and re-adapts."""
+OFF = 3.0
+"""``command`` after ``max_resets`` resets: every watching controller's taps go to zero for good
+(its region is switched off)."""
+
+
+@kernel
+def _watch_output(k, p, s):
+    return (s.command[0],)
+
+
+@kernel
+def _worse(on, ref, ratio, ratio_nb):
+    total, total_ref = 0.0, 0.0
+    for b in range(ref.shape[0]):
+        total += on[b]
+        total_ref += ref[b]
+    if total > ratio * total_ref > 0.0:
+        return True
+    for b in range(ref.shape[0]):
+        if ref[b] > 0.0 and ref[b] >= SHARE * total_ref and on[b] > ratio_nb * ref[b]:
+            return True
+    return False
+
+
+@kernel(inline=False)
+def _watch_window(k, p, s):
+    """The end of a window: judge it, or the probe it was."""
+    acc, on, ref = s.acc, s.on, s.ref
+    m = s.n[0]
+    probing = s.command[0] == MUTE
+    s.command[0] = 0.0
+    s.n[0] = 0
+    for b in range(acc.shape[0]):
+        acc[b] = acc[b] / m if m > 0 else 0.0
+    dirty = s.dirty[0]
+    if s.cool[0] > 0:
+        s.cool[0] -= 1
+    if dirty > 0:
+        s.dirty[0] = dirty - 1
+    elif k < p.listen[0]:
+        for b in range(acc.shape[0]):
+            ref[b] = acc[b]
+    elif probing:
+        harmful = _worse(on, acc, p.ratio[0], p.ratio_nb[0])
+        for b in range(acc.shape[0]):
+            ref[b] = acc[b]
+        s.cool[0] = p.cooldown[0]
+        n_p = s.probes[0]
+        if n_p < s.log.shape[0]:
+            s.log[n_p] = k if not harmful else -k
+        s.probes[0] = n_p + 1
+        if harmful:
+            s.resets[0] += 1
+            s.command[0] = OFF if s.resets[0] >= p.max_resets[0] else RESET
+    elif s.cool[0] == 0 and _worse(acc, ref, p.ratio[0], p.ratio_nb[0]):
+        for b in range(acc.shape[0]):
+            on[b] = acc[b]
+        s.command[0] = MUTE
+    for b in range(acc.shape[0]):
+        acc[b] = 0.0
+
+
+@kernel
+def _watch_update(k, p, s, bands, excited):
+    if s.command[0] == RESET or s.command[0] == OFF:
+        s.command[0] = 0.0
+    if excited > 0.5:
+        s.dirty[0] = 2
+    w = p.window[0]
+    pos = k % w
+    if s.command[0] != MUTE or pos >= PROBE_SETTLE:
+        acc = s.acc
+        for b in range(acc.shape[0]):
+            acc[b] += bands[b] * bands[b]
+        s.n[0] += 1
+    if pos == w - 1:
+        _watch_window(k, p, s)
+
+
+class PlantWatch(Block):
+    """Every region's control judged together, against the PES with all of it off.
+
+    The regions' own supervisors (:mod:`freqsep.blocks.supervision`) each test their own
+    region's effect with the others on; two regions can then keep each other's control in
+    place, each cancelling what the other spills into its band, while both together make the
+    PES worse than none. Over windows of ``window`` samples aligned on sample 0 this block
+    accumulates every band's PES power ``A_b = sum e_b^2 / m`` and keeps ``U``, the band powers
+    without any control (the windows of the listening phase, ``k < listen``, then its probes).
+    A window is *worse* than ``U`` if::
+
+        sum_b A_b > r sum_b U_b         or      A_b > r_nb U_b for a band with U_b >= s sum U
+
+    (``r = 10^(margin_db / 10)``, ``r_nb = 10^(spill_margin_db / 10)``, ``s`` =
+    :data:`~freqsep.blocks.supervision.WATCH_SHARE`). A worse window is verified by a probe: the
+    next window ``command = MUTE`` (every watching controller holds its taps and outputs zero);
+    after :data:`~freqsep.blocks.supervision.PROBE_SETTLE` samples it measures ``O``, the PES
+    without any control now (a drifting vibration makes ``U`` stale), and ``U <- O``. If the
+    window before was worse than ``O`` too, ``command = RESET`` for one sample: every watching
+    controller's taps go to zero (a strike of its supervisor) and it re-adapts; the
+    ``max_resets``-th time, ``command = OFF``: every watching region is switched off (the control
+    together, re-adapted, made the PES worse each time). Windows with an excitation on, and the
+    one after, are not judged. After a probe ``cooldown`` windows pass before the next one.
+    State ``probes`` counts the probes, ``resets`` the resets; ``log`` holds their samples
+    (``-k``: a reset).
+
+    Ports: inputs ``bands`` (width N: every region's subband PES, no feedthrough) and ``excited``
+    (no feedthrough); output ``command`` (0, MUTE, RESET or OFF).
+    """
+
+    output_kernel = _watch_output
+    update_kernel = _watch_update
+
+    def __init__(
+        self,
+        n_bands: int,
+        *,
+        window: int = DEFAULT_WINDOW,
+        margin_db: float = DEFAULT_MARGIN_DB,
+        spill_margin_db: float = DEFAULT_SPILL_MARGIN_DB,
+        listen: int = 0,
+        cooldown: int = 5,
+        max_resets: int = 3,
+        fs=None,
+    ) -> None:
+        n = whole(self, "n_bands", n_bands, 1)
+        window = whole(self, "window", window, PROBE_SETTLE + 1)
+        margins = []
+        for name, v in (("margin_db", margin_db), ("spill_margin_db", spill_margin_db)):
+            x = finite_float(self, name, v)
+            if x < 0:
+                raise fail(self, name, "a margin >= 0 dB", v)
+            margins.append(10.0 ** (x / 10.0))
+        super().__init__(
+            inputs=[Port("bands", n, feedthrough=False), Port("excited", 1, feedthrough=False)],
+            outputs=[Port("command", 1)],
+            params={
+                "window": np.array([window], dtype=np.int64),
+                "ratio": np.array([margins[0]]),
+                "ratio_nb": np.array([margins[1]]),
+                "listen": np.array([whole(self, "listen", listen, 0)], dtype=np.int64),
+                "cooldown": np.array([whole(self, "cooldown", cooldown, 0)], dtype=np.int64),
+                "max_resets": np.array([whole(self, "max_resets", max_resets, 1)], dtype=np.int64),
+            },
+            state={
+                "command": np.zeros(1),
+                "acc": np.zeros(n),
+                "on": np.zeros(n),
+                "ref": np.zeros(n),
+                "n": np.zeros(1, dtype=np.int64),
+                "dirty": np.zeros(1, dtype=np.int64),
+                "cool": np.zeros(1, dtype=np.int64),
+                "probes": np.zeros(1, dtype=np.int64),
+                "resets": np.zeros(1, dtype=np.int64),
+                "log": np.full(32, 0, dtype=np.int64),
+            },
+            fs=fs,
+        )
