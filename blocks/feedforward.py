@@ -238,10 +238,8 @@ def _ctrl_update(k, p, s, a, x, e, enable, excited):
 
 @kernel
 def _ctrl_update_bands(k, p, s, a, x, e, enable, excited, bands, command):
-    # _ctrl_update with the supervisor's band watch and probes
-    y_hat = 0.0
-    if p.sup_window[0] > 0:
-        y_hat = contribution(s.theta, x, s.x_line, s.x_head, s.delay[0])
+    # _ctrl_update with the supervisor's band watch and probes (only made when it supervises)
+    y_hat = contribution(s.theta, x, s.x_line, s.x_head, s.delay[0])
     if adapting_bands(s, enable):
         _ctrl_step(p, s, x, e)
     supervise_bands(k, p, s, e, y_hat, excited, bands, command)

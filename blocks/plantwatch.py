@@ -4,9 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Block, Port, fail, finite_float, kernel, whole
-from .supervision import DEFAULT_MARGIN_DB, DEFAULT_SPILL_MARGIN_DB, DEFAULT_WINDOW, PROBE_SETTLE
-from .supervision import WATCH_SHARE as SHARE
+from .base import Block, Port, kernel, whole
+from .supervision import (
+    DEFAULT_MARGIN_DB,
+    DEFAULT_SPILL_MARGIN_DB,
+    DEFAULT_WINDOW,
+    PROBE_SETTLE,
+    band_excess,
+    margin_ratio,
+)
 
 MUTE = 1.0
 """``command`` while every watching controller holds its taps and outputs zero (a probe)."""
@@ -21,20 +27,6 @@ OFF = 3.0
 @kernel
 def _watch_output(k, p, s):
     return (s.command[0],)
-
-
-@kernel
-def _worse(on, ref, ratio, ratio_nb):
-    total, total_ref = 0.0, 0.0
-    for b in range(ref.shape[0]):
-        total += on[b]
-        total_ref += ref[b]
-    if total > ratio * total_ref > 0.0:
-        return True
-    for b in range(ref.shape[0]):
-        if ref[b] > 0.0 and ref[b] >= SHARE * total_ref and on[b] > ratio_nb * ref[b]:
-            return True
-    return False
 
 
 @kernel(inline=False)
@@ -56,7 +48,7 @@ def _watch_window(k, p, s):
         for b in range(acc.shape[0]):
             ref[b] = acc[b]
     elif probing:
-        harmful = _worse(on, acc, p.ratio[0], p.ratio_nb[0])
+        harmful = band_excess(on, acc, acc, -1, p.ratio[0], p.ratio_nb[0])
         for b in range(acc.shape[0]):
             ref[b] = acc[b]
         s.cool[0] = p.cooldown[0]
@@ -67,7 +59,7 @@ def _watch_window(k, p, s):
         if harmful:
             s.resets[0] += 1
             s.command[0] = OFF if s.resets[0] >= p.max_resets[0] else RESET
-    elif s.cool[0] == 0 and _worse(acc, ref, p.ratio[0], p.ratio_nb[0]):
+    elif s.cool[0] == 0 and band_excess(acc, ref, ref, -1, p.ratio[0], p.ratio_nb[0]):
         for b in range(acc.shape[0]):
             on[b] = acc[b]
         s.command[0] = MUTE
@@ -139,19 +131,13 @@ class PlantWatch(Block):
     ) -> None:
         n = whole(self, "n_bands", n_bands, 1)
         window = whole(self, "window", window, PROBE_SETTLE + 1)
-        margins = []
-        for name, v in (("margin_db", margin_db), ("spill_margin_db", spill_margin_db)):
-            x = finite_float(self, name, v)
-            if x < 0:
-                raise fail(self, name, "a margin >= 0 dB", v)
-            margins.append(10.0 ** (x / 10.0))
         super().__init__(
             inputs=[Port("bands", n, feedthrough=False), Port("excited", 1, feedthrough=False)],
             outputs=[Port("command", 1)],
             params={
                 "window": np.array([window], dtype=np.int64),
-                "ratio": np.array([margins[0]]),
-                "ratio_nb": np.array([margins[1]]),
+                "ratio": np.array([margin_ratio(self, "margin_db", margin_db)]),
+                "ratio_nb": np.array([margin_ratio(self, "spill_margin_db", spill_margin_db)]),
                 "listen": np.array([whole(self, "listen", listen, 0)], dtype=np.int64),
                 "cooldown": np.array([whole(self, "cooldown", cooldown, 0)], dtype=np.int64),
                 "max_resets": np.array([whole(self, "max_resets", max_resets, 1)], dtype=np.int64),

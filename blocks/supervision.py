@@ -98,6 +98,20 @@ contribution's power exceeds this many times the baseline PES (a controller that
 band's vibration contributes about 1 times it)."""
 
 
+def margin_ratio(owner, name: str, margin_db: float) -> float:
+    """``10^(margin_db / 10)`` for a margin checked to be a finite number >= 0 dB (errors name
+    the block and ``name``)."""
+    margin = finite_float(owner, name, margin_db)
+    if margin < 0:
+        raise fail(owner, name, "a margin >= 0 dB", margin_db)
+    return 10.0 ** (margin / 10.0)
+
+
+IDLE, PENDING, PROBING, MUTED = 0, 1, 2, 3
+"""``sup_probe[0]``: no probe; one asked for (the taps held until the region's slot); one
+running; muted by a :class:`~freqsep.blocks.PlantWatch` probe."""
+
+
 def supervisor_parts(
     owner,
     n_q: int,
@@ -114,12 +128,9 @@ def supervisor_parts(
     (``window = 0``: no supervision); ``bands > 0``: it watches that many bands (its own is
     ``slot``) and verifies by probes (:func:`supervise_bands`)."""
     window = whole(owner, "supervisor_window", window, 0)
-    margin = finite_float(owner, "supervisor_margin_db", margin_db)
-    if margin < 0:
-        raise fail(owner, "supervisor_margin_db", "a margin >= 0 dB", margin_db)
     params = {
         "sup_window": np.array([window], dtype=np.int64),
-        "sup_ratio": np.array([10.0 ** (margin / 10.0)]),
+        "sup_ratio": np.array([margin_ratio(owner, "supervisor_margin_db", margin_db)]),
         "sup_reopen": np.array([whole(owner, "supervisor_reopen", reopen, 0)], dtype=np.int64),
         "sup_max_strikes": np.array(
             [whole(owner, "supervisor_max_strikes", max_strikes, 1)], dtype=np.int64
@@ -144,15 +155,13 @@ def supervisor_parts(
         slot = whole(owner, "supervisor_slot", slot, 0)
         if slot >= bands:
             raise fail(owner, "supervisor_slot", f"a band index < supervisor_bands = {bands}", slot)
-        spill = finite_float(owner, "supervisor_spill_margin_db", spill_margin_db)
-        if spill < 0:
-            raise fail(owner, "supervisor_spill_margin_db", "a margin >= 0 dB", spill_margin_db)
+        spill = margin_ratio(owner, "supervisor_spill_margin_db", spill_margin_db)
         if window and window <= PROBE_SETTLE:
             raise fail(
                 owner, "supervisor_window", f"more than {PROBE_SETTLE} samples to probe", window
             )
         params["sup_slot"] = np.array([slot, bands], dtype=np.int64)
-        params["sup_ratio_nb"] = np.array([10.0 ** (spill / 10.0)])
+        params["sup_ratio_nb"] = np.array([spill])
         state.update(
             {
                 "sup_y2": np.zeros(1),
@@ -284,11 +293,11 @@ def judge_window(k, p, s):
 
 
 @kernel
-def _spilled(power, ref, first, slot, ratio, ratio_nb):
-    """Whether ``power`` (band powers with the region's control) is worse than ``ref``
-    (without it) over all bands together (``ratio``), or in a band other than ``slot`` that
-    held at least WATCH_SHARE of ``first``, the first band powers measured without it
-    (``ratio_nb``)."""
+def band_excess(power, ref, first, skip, ratio, ratio_nb):
+    """Whether ``power`` (band powers per sample) is worse than ``ref`` over all bands together,
+    ``sum power > ratio sum ref``, or in a band other than ``skip`` that held at least
+    :data:`WATCH_SHARE` of ``sum first``, ``power_b > ratio_nb ref_b`` (``first``: the band
+    powers whose shares say which bands are watched; ``skip = -1``: none skipped)."""
     total, total_ref, total_first = 0.0, 0.0, 0.0
     for b in range(ref.shape[0]):
         total += power[b]
@@ -297,7 +306,7 @@ def _spilled(power, ref, first, slot, ratio, ratio_nb):
     if total > ratio * total_ref > 0.0:
         return True
     for b in range(ref.shape[0]):
-        if b != slot and ref[b] > 0.0 and first[b] >= WATCH_SHARE * total_first:
+        if b != skip and ref[b] > 0.0 and first[b] >= WATCH_SHARE * total_first:
             if power[b] > ratio_nb * ref[b]:
                 return True
     return False
@@ -325,13 +334,13 @@ def supervise_bands(k, p, s, e, y_hat, excited, bands, command):
     if p.sup_window[0] == 0:
         return
     c = int(command + 0.5)
-    if c == 1 or s.sup_probe[0] == 3:
+    if c == 1 or s.sup_probe[0] == MUTED:
         if follow_command(k, p, s, c):
             return
-    if s.sup_probe[0] == 2:
+    if s.sup_probe[0] == PROBING:
         _probe_sample(k, p, s, e, excited, bands)
         return
-    if s.sup_probe[0] == 1 and s.sup_dirty[0] == 0 and excited < 0.5:
+    if s.sup_probe[0] == PENDING and s.sup_dirty[0] == 0 and excited < 0.5:
         w = p.sup_window[0]
         if k % w == 0 and (k // w) % p.sup_slot[1] == p.sup_slot[0]:
             start_probe(k, p, s)
@@ -351,12 +360,10 @@ def judge_bands(k, p, s):
     diverging loop that its own contribution explains is reverted at once."""
     e2, d2, m, y2 = s.sup_e2[0], s.sup_d2[0], s.sup_n[0], s.sup_y2[0]
     dirty, moved = s.sup_dirty[0], s.sup_moved[0]
-    _restart(s)
-    s.sup_y2[0] = 0.0
     acc, on, ref = s.sup_acc, s.sup_on, s.sup_ref
     for b in range(acc.shape[0]):
         on[b] = acc[b] / m
-        acc[b] = 0.0
+    _restart_bands(s)
     if dirty > 0:
         s.sup_dirty[0] = dirty - 1
         return
@@ -364,18 +371,33 @@ def judge_bands(k, p, s):
         s.sup_base[0] = e2 / m
         _new_reference(s, on)
         return
-    if s.sup_probe[0] == 1:
+    if s.sup_probe[0] == PENDING:
         return  # the taps are held until the probe: this window is the one it is compared with
     ratio, base = p.sup_ratio[0], s.sup_base[0]
     harmful = e2 > ratio * d2 or (base > 0.0 and e2 > ratio * base * m)
-    spill = _spilled(on, ref, s.sup_first, p.sup_slot[0], ratio, p.sup_ratio_nb[0])
+    spill = band_excess(on, ref, s.sup_first, p.sup_slot[0], ratio, p.sup_ratio_nb[0])
     if not (harmful or spill):
         _keep(s)
         return
     if m < p.sup_window[0] and y2 > OWN_EXCESS * base * m:
         _strike(k, p, s, False)
         return
-    s.sup_probe[0] = 1
+    s.sup_probe[0] = PENDING
+
+
+@kernel
+def _hold_taps(s):
+    theta, hold = s.theta, s.theta_hold
+    for j in range(theta.shape[0]):
+        hold[j] = theta[j]
+        theta[j] = 0.0
+
+
+@kernel
+def _restore_taps(s):
+    theta, hold = s.theta, s.theta_hold
+    for j in range(theta.shape[0]):
+        theta[j] = hold[j]
 
 
 @kernel(inline=False)
@@ -383,20 +405,16 @@ def follow_command(k, p, s, c):
     """A PlantWatch probe (``c == 1``: hold the taps, output zero) or its end (restore them;
     ``c == 2``: then zero them as a strike; ``c == 3``: and switch the region off). Whether the
     supervisor is muted this sample."""
-    theta, hold = s.theta, s.theta_hold
     if c == 1:
-        if s.sup_probe[0] == 3:
+        if s.sup_probe[0] == MUTED:
             return True
-        if s.sup_probe[0] == 2:
+        if s.sup_probe[0] == PROBING:
             abandon_probe(s)
-        for j in range(theta.shape[0]):
-            hold[j] = theta[j]
-            theta[j] = 0.0
-        s.sup_probe[0] = 3
+        _hold_taps(s)
+        s.sup_probe[0] = MUTED
         return True
-    for j in range(theta.shape[0]):
-        theta[j] = hold[j]
-    s.sup_probe[0] = 0
+    _restore_taps(s)
+    s.sup_probe[0] = IDLE
     _restart_bands(s)
     if c == 2:
         _strike(k, p, s, True)
@@ -409,11 +427,8 @@ def follow_command(k, p, s, c):
 @kernel(inline=False)
 def start_probe(k, p, s):
     """Hold the taps and set them to zero for one window."""
-    theta, hold = s.theta, s.theta_hold
-    for j in range(theta.shape[0]):
-        hold[j] = theta[j]
-        theta[j] = 0.0
-    s.sup_probe[0] = 2
+    _hold_taps(s)
+    s.sup_probe[0] = PROBING
     s.sup_probe[1] = 0
     _restart_bands(s)
     n_p = s.sup_probes[0]
@@ -441,10 +456,8 @@ def _probe_sample(k, p, s, e, excited, bands):
 @kernel(inline=False)
 def abandon_probe(s):
     """An excitation came on during the probe: restore the taps and retry at a later slot."""
-    theta, hold = s.theta, s.theta_hold
-    for j in range(theta.shape[0]):
-        theta[j] = hold[j]
-    s.sup_probe[0] = 1
+    _restore_taps(s)
+    s.sup_probe[0] = PENDING
     s.sup_dirty[0] = 2
     _restart_bands(s)
 
@@ -453,27 +466,23 @@ def abandon_probe(s):
 def finish_probe(k, p, s):
     """Judge the probe: guilty (its control made its band, or a watched band, worse) zeroes the
     taps as a strike; otherwise they are restored. The probe is the new baseline."""
-    theta, hold = s.theta, s.theta_hold
     acc, on, ref = s.sup_acc, s.sup_on, s.sup_ref
     m = s.sup_n[0]
     slot, ratio = p.sup_slot[0], p.sup_ratio[0]
     for b in range(acc.shape[0]):
         acc[b] = acc[b] / m
     _new_reference(s, acc)
-    for b in range(acc.shape[0]):
-        acc[b] = 0.0
     s.sup_base[0] = s.sup_e2[0] / m
-    _restart(s)
-    s.sup_y2[0] = 0.0
-    s.sup_probe[0] = 0
-    guilty = on[slot] > ratio * ref[slot] or _spilled(
+    _restart_bands(s)
+    s.sup_probe[0] = IDLE
+    guilty = on[slot] > ratio * ref[slot] or band_excess(
         on, ref, s.sup_first, slot, ratio, p.sup_ratio_nb[0]
     )
-    for j in range(theta.shape[0]):
-        theta[j] = hold[j]
+    _restore_taps(s)
     if guilty:
         _strike(k, p, s, True)
     else:
+        theta = s.theta
         for j in range(theta.shape[0]):
             s.theta_good[j] = theta[j]
 
@@ -494,6 +503,6 @@ def adapting(s, enable):
 def adapting_bands(s, enable):
     """:func:`adapting`, and not while a probe is pending or running (the taps it tests are
     held)."""
-    if s.sup_probe[0] != 0:
+    if s.sup_probe[0] != IDLE:
         return False
     return adapting(s, enable)

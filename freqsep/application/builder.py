@@ -251,6 +251,7 @@ def frequency_separation(
             _add_region(g, spec, i, act, j, delay, factories, H[i])
             g.connect(f"joint.u{i}" if joint else f"{Names.controller(i)}.u", f"u:{act}.in{j + 1}")
         _wire_actuator_taps(g, act, mine)
+    _wire_plant_watch(g, spec)
     for j, src in enumerate(e_inputs):
         g.connect(src, f"e.in{j}")
     g.connect("e", "bank_e.in")
@@ -314,23 +315,6 @@ def _add_region(
         g.connect("scheduler.excited", f"{ctn}.excited")
     if ctrl.input("bands") is not None:
         g.connect("e_bands", f"{ctn}.bands")
-    if ctrl.input("command") is not None:
-        if "plant_watch" not in g.blocks:
-            s = spec.schedule
-            g.add(
-                "plant_watch",
-                # a reset zeroes every region: it needs a clear excess (1 dB), beyond the
-                # 0.3-0.5 dB by which a narrow peak's power varies from window to window
-                blocks.PlantWatch(
-                    len(spec.regions),
-                    window=s.supervisor_window,
-                    margin_db=max(s.supervisor_margin_db, DEFAULT_SPILL_MARGIN_DB),
-                    listen=s.listen,
-                ),
-            )
-            g.connect("e_bands", "plant_watch.bands")
-            g.connect("scheduler.excited", "plant_watch.excited")
-        g.connect("plant_watch", f"{ctn}.command")
     if ctrl.input("y") is not None:
         # the model's estimate of the actuator's contribution to e_i: R_hat_i H_i u_act
         g.add(f"bank_y{i}", blocks.FIRBank(h[None, :]))
@@ -339,6 +323,31 @@ def _add_region(
         g.connect(f"bank_y{i}.out0", f"yref{i}.a")
         g.connect(f"{idn}.theta", f"yref{i}.theta")
         g.connect(f"yref{i}", f"{ctn}.y")
+
+
+def _wire_plant_watch(g: Graph, spec: FreqSepSpec) -> None:
+    """``plant_watch``: every region's control judged together (:class:`~freqsep.blocks.
+    PlantWatch`), for the controllers that take its ``command``."""
+    ctrls = [Names.controller(i) for i in range(len(spec.regions))]
+    ctrls = [c for c in ctrls if g.blocks[c].input("command") is not None]
+    if not ctrls:
+        return
+    s = spec.schedule
+    g.add(
+        "plant_watch",
+        # a reset zeroes every region: it needs a clear excess (1 dB), beyond the 0.3-0.5 dB
+        # by which a narrow peak's power varies from window to window
+        blocks.PlantWatch(
+            len(spec.regions),
+            window=s.supervisor_window,
+            margin_db=max(s.supervisor_margin_db, DEFAULT_SPILL_MARGIN_DB),
+            listen=s.listen,
+        ),
+    )
+    g.connect("e_bands", "plant_watch.bands")
+    g.connect("scheduler.excited", "plant_watch.excited")
+    for c in ctrls:
+        g.connect("plant_watch", f"{c}.command")
 
 
 def _wire_actuator_taps(g: Graph, act: str, mine: list[int]) -> None:
