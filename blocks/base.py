@@ -260,6 +260,14 @@ def positive_float(block: Any, name: str, value: Any) -> float:
     return v
 
 
+def nlms_step_size(block: Any, mu: Any) -> float:
+    """An NLMS step size ``mu``, checked to be in (0, 2) (errors name the block)."""
+    mu = positive_float(block, "mu", mu)
+    if mu >= 2.0:
+        raise fail(block, "mu", "in (0, 2) (NLMS is unstable from 2 on)", mu)
+    return mu
+
+
 def finite_float(block: Any, name: str, value: Any) -> float:
     try:
         v = float(value)

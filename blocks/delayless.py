@@ -5,7 +5,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Block, Port, fail, finite_float, float_array, kernel, positive_float, whole
+from .base import (
+    Block,
+    Port,
+    fail,
+    finite_float,
+    float_array,
+    kernel,
+    nlms_step_size,
+    positive_float,
+    whole,
+)
 from .fxnlms import fir_on_line_output
 from .lines import line_push, line_state
 from .rls import rls_settings, rls_step
@@ -173,9 +183,7 @@ class DelaylessRegionController(Block):
             reopen=supervisor_reopen,
             max_strikes=supervisor_max_strikes,
         )
-        mu = positive_float(self, "mu", mu)
-        if mu >= 2.0:
-            raise fail(self, "mu", "in (0, 2) (NLMS is unstable from 2 on)", mu)
+        mu = nlms_step_size(self, mu)
         leak = finite_float(self, "leak", leak)
         if not 0.0 <= leak * mu < 1.0:
             raise fail(self, "leak", "a number >= 0 with mu * leak < 1", leak)

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Block, Port, fail, kernel, positive_float, whole
+from .base import Block, Port, fail, kernel, nlms_step_size, positive_float, whole
 from .lines import line_push, line_state, row_push
 from .rls import rls_settings, rls_step
 
@@ -231,9 +231,7 @@ class FullbandFxNLMS(_Fullband):
         fs=None,
     ) -> None:
         self._sizes(n_taps, n_act, modified)
-        mu = positive_float(self, "mu", mu)
-        if mu >= 2.0:
-            raise fail(self, "mu", "in (0, 2) (NLMS is unstable from 2 on)", mu)
+        mu = nlms_step_size(self, mu)
         delta = positive_float(self, "delta", delta)
         inputs, outputs = _ports(self.n_act, self.modified)
         super().__init__(

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Block, Port, fail, float_array, kernel, positive_float, whole
+from .base import Block, Port, fail, float_array, kernel, nlms_step_size, positive_float, whole
 from .lines import line_push, line_state
 from .supervision import (
     DEFAULT_MARGIN_DB,
@@ -109,9 +109,7 @@ class FxNLMSController(Block):
             reopen=supervisor_reopen,
             max_strikes=supervisor_max_strikes,
         )
-        mu = positive_float(self, "mu", mu)
-        if mu >= 2.0:
-            raise fail(self, "mu", "in (0, 2) (NLMS is unstable from 2 on)", mu)
+        mu = nlms_step_size(self, mu)
         delta = positive_float(self, "delta", delta)
         decay = positive_float(self, "decay", decay)
         if decay > 1.0:

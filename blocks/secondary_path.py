@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Block, Port, fail, kernel, positive_float, whole
+from .base import Block, Port, fail, kernel, nlms_step_size, positive_float, whole
 from .lines import line_push, line_state
 
 
@@ -76,9 +76,7 @@ class OnlineSecondaryPath(Block):
         self.delay = whole(self, "delay", delay, 0)
         if self.delay >= self.n_taps:
             raise fail(self, "delay", f"below n_taps = {self.n_taps}", delay)
-        mu = positive_float(self, "mu", mu)
-        if mu >= 2.0:
-            raise fail(self, "mu", "in (0, 2) (NLMS is unstable from 2 on)", mu)
+        mu = nlms_step_size(self, mu)
         delta = positive_float(self, "delta", delta)
         line, head = line_state(self.n_taps - 1)
         super().__init__(
