@@ -43,11 +43,14 @@ band's power ``A_b = sum e_b^2`` and keeps ``R_b``, the band powers per sample o
 with its taps at zero (``F_b``: the first such window's). A window is *spilling* if all bands
 together are worse, ``sum A / m > r sum R``, or a band ``b != i`` that held at least
 :data:`WATCH_SHARE` of ``sum F`` is, ``A_b / m > r_nb R_b`` (``r_nb = 10^(spill_margin_db /
-10)``); it is *suspect* if it is harmful as above or spilling. A suspect window is not punished
-at once: it is
-verified by a *probe*, an experiment. The region holds its taps, and at the start of the next
-window in its slot (``floor(k / window) mod N = i``: probes of different regions never overlap,
-so each measures its own region's effect alone) sets them to zero for one window. After
+10)``); it is *suspect* if it is harmful as above or spilling. Probes run in even windows
+only (below), and a window in which another region probes has that region's band worse, so
+only odd windows (``floor(k / window)`` odd) are judged for spill. A suspect window is not
+punished at once: it is verified by a *probe*, an experiment. The region holds its taps, and at
+the start of the next window in its slot (``floor(k / window) mod 2N = 2i``: probes of
+different regions never overlap, so each measures its own region's effect alone, and the window
+before a probe, the one it is compared with, has no probe in it) sets them to zero for one
+window. After
 :data:`PROBE_SETTLE` samples (the plant's response to the old taps) it measures the band powers
 ``O_b`` without its control. The region is *guilty* if its own band was worse with its control,
 ``A_i / m > r O_i``, or the window was spilling against ``O`` (``O`` in place of ``R``). Then
@@ -342,7 +345,7 @@ def supervise_bands(k, p, s, e, y_hat, excited, bands, command):
         return
     if s.sup_probe[0] == PENDING and s.sup_dirty[0] == 0 and excited < 0.5:
         w = p.sup_window[0]
-        if k % w == 0 and (k // w) % p.sup_slot[1] == p.sup_slot[0]:
+        if k % w == 0 and (k // w) % (2 * p.sup_slot[1]) == 2 * p.sup_slot[0]:
             start_probe(k, p, s)
             _probe_sample(k, p, s, e, excited, bands)
             return
@@ -375,7 +378,10 @@ def judge_bands(k, p, s):
         return  # the taps are held until the probe: this window is the one it is compared with
     ratio, base = p.sup_ratio[0], s.sup_base[0]
     harmful = e2 > ratio * d2 or (base > 0.0 and e2 > ratio * base * m)
-    spill = band_excess(on, ref, s.sup_first, p.sup_slot[0], ratio, p.sup_ratio_nb[0])
+    # another region may be probing in an even window: its band then looks spilled into
+    spill = (k // p.sup_window[0]) % 2 == 1 and band_excess(
+        on, ref, s.sup_first, p.sup_slot[0], ratio, p.sup_ratio_nb[0]
+    )
     if not (harmful or spill):
         _keep(s)
         return

@@ -221,7 +221,7 @@ def test_a_region_whose_control_spills_into_another_band_is_found_by_a_probe():
     e, e1, th, st = _watch_loop(_watching(), a, d, d1, enable, spill=1.5)
     probes = st["sup_probe_log"][st["sup_probe_log"] >= 0]
     assert st["sup_probes"][0] >= 1
-    assert np.all(probes % W == 0) and np.all((probes // W) % 2 == 0)  # slot 0 of 2
+    assert np.all(probes % W == 0) and np.all((probes // W) % 4 == 0)  # slot 0 of 2
     assert st["sup_events"][0] >= 1
     log = st["sup_log"][st["sup_log"] >= 0]
     assert log[0] == probes[0] + W - 1  # the strike is the probe's verdict
@@ -247,11 +247,30 @@ def test_a_region_whose_band_another_makes_worse_is_not_punished():
     )
     assert st["sup_probes"][0] >= 1
     probes = st["sup_probe_log"][st["sup_probe_log"] >= 0]
-    assert np.all((probes // W) % 2 == 0)  # slot 0 of 2
+    assert np.all((probes // W) % 4 == 0)  # slot 0 of 2 (even windows)
     assert st["sup_events"][0] == 0
     np.testing.assert_allclose(th[-1], TARGET, atol=0.1)  # still the cancelling taps
     # the baseline is now the harmed PES without control, measured by the probe
     assert st["sup_base"][0] == pytest.approx(_power(harm[on:] + d[on:]), rel=0.2)
+
+
+def test_another_regions_probes_do_not_make_a_region_suspect():
+    """Region 1 (slot 1 of 2) probes in windows floor(k / W) mod 4 = 2: its taps are zero
+    then, and its band's PES is many dB worse. Region 0's control works and does not spill; it
+    must not take those windows for its own spill: it never probes and never reverts, and its
+    taps stay the cancelling ones."""
+    n = 40 * W
+    rng = np.random.default_rng(11)
+    a, d = _signals(n, seed=6)
+    d1 = 0.3 * rng.standard_normal(n)
+    k = np.arange(n)
+    harm = np.where((k // W) % 4 == 2, 0.9 * rng.standard_normal(n), 0.0)  # +10 dB in band 1
+    enable = np.r_[np.zeros(W), np.ones(n - W)]
+    _, e1, th, st = _watch_loop(_watching(), a, d, d1, enable, spill=0.0, harm=harm)
+    assert _power(e1[2 * W : 3 * W]) > 5.0 * _power(d1[2 * W : 3 * W])  # the probe's band
+    assert st["sup_probes"][0] == 0
+    assert st["sup_events"][0] == 0
+    np.testing.assert_allclose(th[-1], TARGET, atol=0.1)
 
 
 def test_band_watch_parameters_are_checked():
