@@ -41,18 +41,20 @@ Its own band then looks fine while a neighbour's is made worse, and the neighbou
 seeing its band worse, would revert the wrong region. So each supervisor also accumulates every
 band's power ``A_b = sum e_b^2`` and keeps ``R_b``, the band powers per sample of its last window
 with its taps at zero (``F_b``: the first such window's). A window is *spilling* if all bands
-together are worse, ``sum A / m > r sum R``, or a band ``b != i`` that held at least
+together are worse, ``sum A / m > r_nb sum R``, or a band ``b != i`` that held at least
 :data:`WATCH_SHARE` of ``sum F`` is, ``A_b / m > r_nb R_b`` (``r_nb = 10^(spill_margin_db /
-10)``); it is *suspect* if it is harmful as above or spilling. Probes run in even windows
-only (below), and a window in which another region probes has that region's band worse, so
-only odd windows (``floor(k / window)`` odd) are judged for spill. A suspect window is not
-punished at once: it is verified by a *probe*, an experiment. The region holds its taps, and at
-the start of the next window in its slot (``floor(k / window) mod 2N = 2i``: probes of
-different regions never overlap, so each measures its own region's effect alone, and the window
-before a probe, the one it is compared with, has no probe in it) sets them to zero for one
-window. After
-:data:`PROBE_SETTLE` samples (the plant's response to the old taps) it measures the band powers
-``O_b`` without its control. The region is *guilty* if its own band was worse with its control,
+10)``: the other regions' narrow peaks, most of the total, vary by 0.3-0.5 dB from window to
+window, so the total gets the spill margin, not the own band's); it is *suspect* if it is
+harmful as above or spilling. Probes run in even windows only (below), and a window in which
+another region probes has that region's band worse, so only odd windows (``floor(k / window)``
+odd) are judged for spill. A suspect window is not punished at once: after
+:data:`SUSPECT_WINDOWS` suspect windows in a row (or one judged early) it is verified by a
+*probe*, an experiment. The region holds its taps, and at the start of the next window in its
+slot (``floor(k / window) mod 2N = 2i``: probes of different regions never overlap, so each
+measures its own region's effect alone, and the window before a probe, the one it is compared
+with, has no probe in it) sets them to zero for one window. After :data:`PROBE_SETTLE`
+samples (the plant's response to the old taps) it measures the band powers ``O_b`` without its
+control. The region is *guilty* if its own band was worse with its control,
 ``A_i / m > r O_i``, or the window was spilling against ``O`` (``O`` in place of ``R``). Then
 its taps go to zero (a strike, counted and logged as a revert, and
 adaptation re-opens as above). Otherwise its taps are restored. Either way ``O`` becomes the new
@@ -95,6 +97,11 @@ robustness study's criterion); every band counts in the total."""
 PROBE_SETTLE = 1_000
 """Samples at the start of a probe that are not measured (the plant's response to the old
 taps)."""
+SUSPECT_WINDOWS = 2
+"""Suspect windows in a row (a window not judged for spill does not break the row) before a
+probe is asked for: a narrow peak's band power varies by 0.3-0.5 dB from one window to the
+next, so one suspect window is often chance, and each probe costs a window without the
+region's control; a diverging loop (judged early) is probed at once."""
 OWN_EXCESS = 4.0
 """A diverging window is blamed on the region without a probe when its own estimated
 contribution's power exceeds this many times the baseline PES (a controller that cancels its
@@ -173,6 +180,7 @@ def supervisor_parts(
                 "sup_ref": np.zeros(bands),
                 "sup_first": np.zeros(bands),
                 "sup_probe": np.zeros(2, dtype=np.int64),
+                "sup_suspect": np.zeros(1, dtype=np.int64),
                 "sup_probes": np.zeros(1, dtype=np.int64),
                 "sup_probe_log": np.full(LOG_SIZE, -1, dtype=np.int64),
                 "theta_hold": np.zeros(n_q),
@@ -379,16 +387,24 @@ def judge_bands(k, p, s):
     ratio, base = p.sup_ratio[0], s.sup_base[0]
     harmful = e2 > ratio * d2 or (base > 0.0 and e2 > ratio * base * m)
     # another region may be probing in an even window: its band then looks spilled into
-    spill = (k // p.sup_window[0]) % 2 == 1 and band_excess(
-        on, ref, s.sup_first, p.sup_slot[0], ratio, p.sup_ratio_nb[0]
-    )
+    odd = (k // p.sup_window[0]) % 2 == 1
+    spill_ratio = p.sup_ratio_nb[0]
+    spill = odd and band_excess(on, ref, s.sup_first, p.sup_slot[0], spill_ratio, spill_ratio)
     if not (harmful or spill):
-        _keep(s)
+        if odd or s.sup_suspect[0] == 0:  # an even window does not clear a spill suspicion
+            s.sup_suspect[0] = 0
+            _keep(s)
         return
-    if m < p.sup_window[0] and y2 > OWN_EXCESS * base * m:
-        _strike(k, p, s, False)
+    if m < p.sup_window[0]:  # judged early: a loop diverging within the window
+        if y2 > OWN_EXCESS * base * m:
+            _strike(k, p, s, False)
+        else:
+            s.sup_probe[0] = PENDING
         return
-    s.sup_probe[0] = PENDING
+    s.sup_suspect[0] += 1
+    if s.sup_suspect[0] >= SUSPECT_WINDOWS:
+        s.sup_suspect[0] = 0
+        s.sup_probe[0] = PENDING
 
 
 @kernel
@@ -481,8 +497,9 @@ def finish_probe(k, p, s):
     s.sup_base[0] = s.sup_e2[0] / m
     _restart_bands(s)
     s.sup_probe[0] = IDLE
+    spill_ratio = p.sup_ratio_nb[0]
     guilty = on[slot] > ratio * ref[slot] or band_excess(
-        on, ref, s.sup_first, slot, ratio, p.sup_ratio_nb[0]
+        on, ref, s.sup_first, slot, spill_ratio, spill_ratio
     )
     _restore_taps(s)
     if guilty:
