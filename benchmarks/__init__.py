@@ -26,11 +26,12 @@ def run_all(quick: bool = False, peers: bool = True) -> list[dict]:
         flush=True,
     )
     if not quick:
-        rb = paper_loop.bench_robust_loop(n=400_000)
+        rb = paper_loop.bench_robust_loop()
         rows.append(rb)
         print(
             f"robust   default / Algorithm 1 graph: {rb['robust_us']:.3f} / "
-            f"{rb['algorithm1_us']:.3f} us/sample = {rb['ratio']:.2f}",
+            f"{rb['algorithm1_us']:.3f} us/sample = {rb['ratio']:.2f} "
+            f"({100 * rb['joint_share']:.0f} % of the samples in the joint phase)",
             flush=True,
         )
     ct = compile_time.bench_compile_20_blocks()

@@ -138,10 +138,12 @@ def bench_paper_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
     }
 
 
-def bench_robust_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
+def bench_robust_loop(n: int = 1_000_000, repeats: int = 3, models=None) -> dict:
     """The robust default (tracking schedule, automatic excitation, the regions' supervisors,
     a listening phase) against today's Algorithm 1 graph (:func:`paper_spec`, no supervisors),
-    both as graphs on the same signals, timed interleaved in this process (medians)."""
+    both as graphs on the same signals, timed interleaved in this process (medians). The
+    regions are done within the first third of the default ``n``: the rest is the joint
+    tracking's joint phase (``joint_share``, the share of the samples in it)."""
     import dataclasses
 
     _, source, (a, d, w), _, base = _paper_case(n, models)
@@ -169,9 +171,12 @@ def bench_robust_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
             sim.run(n)
             times[j].append(time.perf_counter() - t)
     tb, tr = (statistics.median(x[1:]) for x in times)  # the first run warms the caches
+    events = sims[1].state("scheduler")["events"]
+    joint_start = int(events[-1, 0]) if robust.schedule.joint_tracking else -1
     return {
         "case": "robust",
         "n": n,
+        "joint_share": (n - joint_start) / n if joint_start >= 0 else 0.0,
         "algorithm1_us": tb / n * 1e6,
         "robust_us": tr / n * 1e6,
         "ratio": tr / tb,

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Block, Port, kernel, positive_float, whole
-from .feedforward import FxRLSController, _ctrl_update
+from .base import Block, Port, fail, kernel, positive_float, whole
+from .feedforward import FxRLSController, _ctrl_update, _ctrl_update_bands
 from .lines import line_push, line_state, row_push
 from .rls import rls_settings, rls_step
 from .values import as_array
@@ -58,6 +58,19 @@ def _xcorr_update(k, p, s, e, w, enable):
     line_push(line, head, w)
 
 
+@kernel
+def _xcorr_update_level(k, p, s, e, w, enable, x):
+    # the excitation's level varies (an automatic one): s += x w = level(k) w(k)^2
+    c, line, head = s.c, s.w_line, s.w_head
+    if enable > 0.5:
+        c[0] += e * w
+        for j in range(1, c.shape[0]):
+            c[j] += e * line[np.uint64(head[0] + j - 1)]
+        s.sww[0] += x * w
+        s.dirty[0] = 1
+    line_push(line, head, w)
+
+
 class CrossCorrelationIdentifier(Block):
     """FIR model of a plant from the cross-correlation of its output with a white excitation.
 
@@ -70,17 +83,23 @@ class CrossCorrelationIdentifier(Block):
 
     ``E[e(k) w(k-j)] = level r_j`` for the plant's impulse response r, so G is an unbiased
     estimate of its first T taps (the rest of the PES is independent of w and only adds
-    variance, about ``var(e) / (level^2 s)`` per tap).
+    variance, about ``var(e) / (level^2 s)`` per tap). With ``level=None`` the level may vary
+    (an automatic excitation): the block reads the excitation ``x(k) = level(k) w(k)`` and
+    accumulates ``s += x(k) w(k)``, ``G[j] = c[j] / s`` (unbiased while the level varies
+    slowly against the plant's T-tap memory).
 
-    Ports: inputs ``e``, ``w``, ``enable`` (no feedthrough); output ``g`` (width T: the current
-    estimate, 0 before any enabled sample).
+    Ports: inputs ``e``, ``w``, ``enable`` and, with ``level=None``, ``x`` (no feedthrough);
+    output ``g`` (width T: the current estimate, 0 before any enabled sample).
     """
 
     update_kernel = _xcorr_update
 
-    def __init__(self, taps: int = 128, level: float = 1.0, *, fs=None) -> None:
+    def __init__(self, taps: int = 128, level: float | None = 1.0, *, fs=None) -> None:
         self.taps = whole(self, "taps", taps, 1)
-        self.level = positive_float(self, "level", level)
+        varying = level is None
+        self.level = 1.0 if varying else positive_float(self, "level", level)
+        if varying:
+            self.update_kernel = _xcorr_update_level
         T = self.taps
         self.output_kernel = _xcorr_output if T > 1 else _xcorr_output_scalar
         line, head = line_state(T - 1)
@@ -89,6 +108,7 @@ class CrossCorrelationIdentifier(Block):
                 Port("e", 1, feedthrough=False),
                 Port("w", 1, feedthrough=False),
                 Port("enable", 1, feedthrough=False),
+                *([Port("x", 1, feedthrough=False)] if varying else []),
             ],
             outputs=[Port("g", T)],
             params={"level": np.array([self.level])},
@@ -181,6 +201,87 @@ def _joint_output(k, p, s, a, theta_init):
     return (out,)
 
 
+PRIOR_RIDGE = 0.01
+"""The isotropic part of a fitted prior, as a share of the data's mean power per tap: small, so
+that it does not slow the taps that the data excites weakly but does (two regions sharing a
+peak on their boundary), while a tap the data does not excite at all is still bounded."""
+TRACE_GROWTH = 1e3
+"""With a fitted prior the covariance's trace bound is this many times its initial trace."""
+
+
+@kernel(inline=False)
+def invert_spd(A, out):
+    """``out = A^-1`` for a symmetric positive definite ``A`` (Gauss-Jordan with partial
+    pivoting; ``A`` is overwritten). Whether it was invertible (no pivot below 1e-12 of the
+    largest diagonal entry)."""
+    n = A.shape[0]
+    big = 0.0
+    for i in range(n):
+        big = max(big, abs(A[i, i]))
+        for j in range(n):
+            out[i, j] = 1.0 if i == j else 0.0
+    if not big > 0.0:
+        return False
+    for c in range(n):
+        piv = c
+        for r in range(c + 1, n):
+            if abs(A[r, c]) > abs(A[piv, c]):
+                piv = r
+        if not abs(A[piv, c]) > 1e-12 * big:
+            return False
+        if piv != c:
+            for j in range(n):
+                A[c, j], A[piv, j] = A[piv, j], A[c, j]
+                out[c, j], out[piv, j] = out[piv, j], out[c, j]
+        inv = 1.0 / A[c, c]
+        for j in range(n):
+            A[c, j] *= inv
+            out[c, j] *= inv
+        for r in range(n):
+            if r != c:
+                f = A[r, c]
+                if f != 0.0:
+                    for j in range(n):
+                        A[r, j] -= f * A[c, j]
+                        out[r, j] -= f * out[c, j]
+    return True
+
+
+@kernel
+def _measure_prior(p, s, phi):
+    # the first `prior` samples of the phase: the taps held, C = sum phi phi^T measured; then
+    # F = (C + r (trace C / n) I)^-1 (r = PRIOR_RIDGE): a prior worth those samples of data,
+    # shaped like the data, and no looser than I n / (r trace C) where the data hardly excites
+    # the taps (a region without vibration in its band); the trace bound becomes
+    # TRACE_GROWTH trace F (an absolute bound does not suit every signal scale); a singular C
+    # falls back to I n / trace C
+    C = s.Cxx
+    for q in range(phi.shape[0]):
+        for r in range(phi.shape[0]):
+            C[q, r] += phi[q] * phi[r]
+    s.n_prior[0] += 1
+    if s.n_prior[0] == p.prior[0]:
+        tr = 0.0
+        for q in range(C.shape[0]):
+            tr += C[q, q]
+        for q in range(C.shape[0]):
+            C[q, q] += PRIOR_RIDGE * tr / C.shape[0]
+        P = s.P
+        if tr > 0.0:
+            s.p_init[0] = C.shape[0] / tr
+        if not invert_spd(C, P):
+            for q in range(P.shape[0]):
+                for r in range(P.shape[1]):
+                    P[q, r] = s.p_init[0] if q == r else 0.0
+        C = s.Cxx
+        trace = 0.0
+        for q in range(P.shape[0]):
+            trace += P[q, q]
+            for r in range(P.shape[1]):
+                C[q, r] = P[q, r]  # kept for a reset
+        s.trace_cap[0] = TRACE_GROWTH * trace
+
+
 @kernel
 def _joint_update(k, p, s, a, x, e, enable, theta_init):
     theta, P, phi, Pphi, started = s.theta, s.P, s.phi, s.Pphi, s.started
@@ -198,10 +299,53 @@ def _joint_update(k, p, s, a, x, e, enable, theta_init):
             phi[i * nq] = xv[i]
             for j in range(1, nq):
                 phi[i * nq + j] = xl[i, xh[i] + j - 1]
-        rls_step(theta, P, phi, -e, p.lam[0], p.trace_max[0], Pphi)
+        if s.n_prior[0] < p.prior[0]:
+            _measure_prior(p, s, phi)
+        else:
+            rls_step(theta, P, phi, -e, p.lam[0], s.trace_cap[0], Pphi)
     for i in range(n_reg):
         row_push(al, ah, i, av[i])
         row_push(xl, xh, i, xv[i])
+
+
+ACTIVE, MUTED, OFF = 0, 1, 3
+"""``watch[0]`` of a watched :class:`JointFxRLSController`: adapting and applying its taps; muted
+by a PlantWatch probe (output zero, no adaptation); switched off (output zero for good)."""
+
+
+@kernel
+def _joint_output_watch(k, p, s, a, theta_init):
+    # muted or off: no control; the taps it holds stay on the theta outputs (the followers copy
+    # them: a mute at the phase's start must not make their taps, its warm start, zero)
+    res = _joint_output(k, p, s, a, theta_init)
+    if s.watch[0] != ACTIVE:
+        out = s.out
+        for q in range(p.n_reg[0]):
+            out[q] = 0.0
+    return res
+
+
+@kernel
+def _joint_update_watch(k, p, s, a, x, e, enable, theta_init, command):
+    c = int(command + 0.5)
+    if s.watch[0] != OFF:
+        if c == 1:
+            s.watch[0] = MUTED
+        elif (c == 2 or c == 3) and s.started[0] > 0:
+            # before its phase the regions' own controllers are reset (theta_init)
+            s.watch[0] = ACTIVE if c == 2 else OFF
+            theta, P = s.theta, s.P
+            measured = s.n_prior[0] >= p.prior[0] > 0
+            for q in range(theta.shape[0]):
+                theta[q] = 0.0
+                for r in range(theta.shape[0]):
+                    if measured:
+                        P[q, r] = s.Cxx[q, r]
+                    else:
+                        P[q, r] = s.p_init[0] if q == r else 0.0
+        else:
+            s.watch[0] = ACTIVE
+    _joint_update(k, p, s, a, x, e, enable if s.watch[0] == ACTIVE else 0.0, theta_init)
 
 
 class JointFxRLSController(Block):
@@ -214,16 +358,30 @@ class JointFxRLSController(Block):
         F <- (F - F phi phi^T F / (lambda + phi^T F phi)) / lambda     (trace(F) bounded)
 
     (:func:`~freqsep.blocks.rls.rls_step` on the target ``-e``, the sign convention of
-    :class:`~freqsep.blocks.FxRLSController`), F = ``p0`` I at the start. Before the first
-    enabled sample the block applies the taps on its ``theta_init`` input (the per-region
+    :class:`~freqsep.blocks.FxRLSController`), F = ``p0`` I at the start. With ``p0=None`` the
+    covariance is fitted to the data instead: for the first ``prior`` enabled samples the taps
+    are held and ``C = sum phi phi^T`` is measured, then ``F = (C + r (trace C / n) I)^-1``
+    (``r`` = :data:`PRIOR_RIDGE`: a prior worth about ``prior`` samples of data, shaped like it,
+    and bounded where the data does not excite a tap: no start transient, whatever the signals'
+    scale), and the trace bound becomes :data:`TRACE_GROWTH` times its trace. Before
+    the first enabled sample the block applies the taps on its ``theta_init`` input (the per-region
     controllers' taps, copied every sample), so that the loop is the per-region one; at the
     first enabled sample theta starts from ``theta_init`` (warm start); once ``enable`` drops
     again theta holds (frozen).
 
+    With ``watched=True`` a :class:`~freqsep.blocks.PlantWatch` judges the control (input
+    ``command``): 1 mutes it (outputs ``u_i`` zero, no adaptation; the theta outputs show the
+    taps it holds) for the PlantWatch's
+    probe; once its phase began, 2 resets it (theta = 0, F as at the start, then it re-adapts) and 3
+    switches it off for good (outputs zero); before, a reset or switch-off is the regions' own
+    controllers' (whose taps it applies), and its own phase still starts, once. State ``watch``:
+    0 active, 1 muted, 3 off.
+
     Ports: inputs ``a`` (width N: [a_0 .. a_{N-1}], feedthrough), ``x`` (width N: filtered
     references, no feedthrough), ``e`` (full-band PES, no feedthrough), ``enable`` (no
-    feedthrough), ``theta_init`` (width N nQ, feedthrough); outputs ``u0`` .. ``u{N-1}``,
-    ``theta`` (width N nQ) and ``theta0`` .. ``theta{N-1}`` (width nQ each): the taps in use.
+    feedthrough), ``theta_init`` (width N nQ, feedthrough) and, watched, ``command`` (no
+    feedthrough); outputs ``u0`` .. ``u{N-1}``, ``theta`` (width N nQ) and ``theta0`` ..
+    ``theta{N-1}`` (width nQ each): the taps in use.
     """
 
     output_kernel = _joint_output
@@ -236,13 +394,23 @@ class JointFxRLSController(Block):
         n_q: int = 4,
         *,
         lam: float = 0.99999,
-        p0: float = 1e2,
+        p0: float | None = 1e2,
         trace_max: float | None = 1e6,
+        watched: bool = False,
+        prior: int = 2_000,
         fs=None,
     ) -> None:
         self.n_regions = whole(self, "n_regions", n_regions, 1)
         self.n_q = whole(self, "n_q", n_q, 1)
-        lam, p0, tmax = rls_settings(self, lam, p0, trace_max)
+        if not isinstance(watched, (bool, np.bool_)):
+            raise fail(self, "watched", "true or false", watched)
+        self.watched = bool(watched)
+        if self.watched:
+            self.output_kernel = _joint_output_watch
+            self.update_kernel = _joint_update_watch
+        scaled = p0 is None
+        prior = whole(self, "prior", prior, 1) if scaled else 0
+        lam, p0, tmax = rls_settings(self, lam, 1.0 if scaled else p0, trace_max)
         N, nq = self.n_regions, self.n_q
         n = N * nq
         m = 2 * max(nq - 1, 1)
@@ -253,6 +421,7 @@ class JointFxRLSController(Block):
                 Port("e", 1, feedthrough=False),
                 Port("enable", 1, feedthrough=False),
                 Port("theta_init", n),
+                *([Port("command", 1, feedthrough=False)] if self.watched else []),
             ],
             outputs=[Port(f"u{i}", 1) for i in range(N)]
             + [Port("theta", n)]
@@ -262,10 +431,16 @@ class JointFxRLSController(Block):
                 "trace_max": np.array([tmax]),
                 "n_reg": np.array([N], dtype=np.int64),
                 "n_q": np.array([nq], dtype=np.int64),
+                "prior": np.array([prior], dtype=np.int64),
             },
             state={
                 "theta": np.zeros(n),
                 "P": np.eye(n) * p0,
+                "watch": np.zeros(1, dtype=np.int64),
+                "Cxx": np.zeros((n, n) if scaled else (1, 1)),
+                "n_prior": np.zeros(1, dtype=np.int64),
+                "p_init": np.array([p0]),
+                "trace_cap": np.array([tmax]),
                 "a_lines": np.zeros((N, m)),
                 "a_heads": np.zeros(N, dtype=np.int64),
                 "x_lines": np.zeros((N, m)),
@@ -295,6 +470,25 @@ def _follow_update(k, p, s, a, x, e, enable, excited, theta_joint):
     _ctrl_update(k, p, s, a, x, e, enable, excited)
 
 
+@kernel
+def _follow_update_bands(k, p, s, a, x, e, enable, excited, bands, command, theta_joint, joint):
+    if joint > 0.5:
+        # the joint controller drives the plant: its taps, and no supervision of them here
+        theta = s.theta
+        tj = as_array(theta_joint, s.tmp)
+        for j in range(theta.shape[0]):
+            theta[j] = tj[j]
+        line_push(s.a_line, s.a_head, a)
+        line_push(s.x_line, s.x_head, x)
+        return
+    if not enable > 0.5:
+        theta = s.theta
+        tj = as_array(theta_joint, s.tmp)
+        for j in range(theta.shape[0]):
+            theta[j] = tj[j]
+    _ctrl_update_bands(k, p, s, a, x, e, enable, excited, bands, command)
+
+
 class FxRLSFollower(FxRLSController):
     """:class:`~freqsep.blocks.FxRLSController` that, while not adapting, takes given taps::
 
@@ -305,12 +499,24 @@ class FxRLSFollower(FxRLSController):
     the joint phase) the copy changes nothing; during and after the joint phase its state and
     ``theta`` output are the joint controller's taps of region i (one sample later).
 
-    Ports: those of FxRLSController plus ``theta_joint`` (width nQ, no feedthrough).
+    With the band watch (``supervisor_bands = N``) the follower supervises its region until the
+    joint phase (input ``joint``, the scheduler's): while ``joint > 0.5`` it copies
+    ``theta_joint`` and its supervisor neither judges nor probes (the joint controller's
+    control is judged by a :class:`~freqsep.blocks.PlantWatch`).
+
+    Ports: those of FxRLSController plus ``theta_joint`` (width nQ, no feedthrough) and, with
+    the band watch, ``joint`` (no feedthrough).
     """
 
     update_kernel = _follow_update
 
     def __init__(self, n_q: int = 4, **kw) -> None:
         super().__init__(n_q, **kw)
-        self.inputs = self.inputs + (Port("theta_joint", self.n_q, feedthrough=False),)
+        extra = (Port("theta_joint", self.n_q, feedthrough=False),)
+        if "sup_acc" in self.state:
+            self.update_kernel = _follow_update_bands
+            extra += (Port("joint", 1, feedthrough=False),)
+        else:
+            self.update_kernel = _follow_update
+        self.inputs = self.inputs + extra
         self.state["tmp"] = np.zeros(1)  # theta_joint as an array when n_q == 1 (s.tmp)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Block, Port, kernel, whole
+from .base import Block, Port, fail, kernel, whole
 from .supervision import (
     DEFAULT_MARGIN_DB,
     DEFAULT_SPILL_MARGIN_DB,
@@ -58,7 +58,8 @@ def _watch_window(k, p, s):
         s.probes[0] = n_p + 1
         if harmful:
             s.resets[0] += 1
-            s.command[0] = OFF if s.resets[0] >= p.max_resets[0] else RESET
+            s.spent[0] += 1
+            s.command[0] = OFF if s.spent[0] >= p.max_resets[0] else RESET
     elif s.cool[0] == 0 and band_excess(acc, ref, ref, -1, p.ratio[0], p.ratio_nb[0]):
         for b in range(acc.shape[0]):
             on[b] = acc[b]
@@ -82,6 +83,18 @@ def _watch_update(k, p, s, bands, excited):
         s.n[0] += 1
     if pos == w - 1:
         _watch_window(k, p, s)
+
+
+@kernel
+def _watch_update_joint(k, p, s, bands, excited, joint):
+    if joint > 0.5 and s.joint_seen[0] == 0:
+        s.joint_seen[0] = 1
+        s.spent[0] = 0  # the joint controller's own resets: a fresh budget
+        if s.command[0] == MUTE:
+            # a probe of the regions' control, which the joint controller now replaces: dropped
+            s.command[0] = 0.0
+            s.dirty[0] = max(s.dirty[0], 1)
+    _watch_update(k, p, s, bands, excited)
 
 
 class PlantWatch(Block):
@@ -108,10 +121,15 @@ class PlantWatch(Block):
     together, re-adapted, made the PES worse each time). Windows with an excitation on, and the
     one after, are not judged. After a probe ``cooldown`` windows pass before the next one.
     State ``probes`` counts the probes, ``resets`` the resets; ``log`` holds their samples
-    (``-k``: a reset).
+    (``-k``: a reset). With ``joint=True`` (the joint tracking) an input ``joint`` (the
+    scheduler's) gives the joint phase its own ``max_resets``: the resets before it (the
+    regions' control, which the joint controller does not apply once it adapts) are not counted
+    against it, and a probe asked for by the window before the phase is dropped (the joint
+    controller replaces the control it would judge).
 
-    Ports: inputs ``bands`` (width N: every region's subband PES, no feedthrough) and ``excited``
-    (no feedthrough); output ``command`` (0, MUTE, RESET or OFF).
+    Ports: inputs ``bands`` (width N: every region's subband PES, no feedthrough), ``excited``
+    and, with ``joint=True``, ``joint`` (no feedthrough); output ``command`` (0, MUTE, RESET or
+    OFF).
     """
 
     output_kernel = _watch_output
@@ -127,12 +145,18 @@ class PlantWatch(Block):
         listen: int = 0,
         cooldown: int = 5,
         max_resets: int = 3,
+        joint: bool = False,
         fs=None,
     ) -> None:
         n = whole(self, "n_bands", n_bands, 1)
+        if not isinstance(joint, (bool, np.bool_)):
+            raise fail(self, "joint", "true or false", joint)
+        if joint:
+            self.update_kernel = _watch_update_joint
         window = whole(self, "window", window, PROBE_SETTLE + 1)
         super().__init__(
-            inputs=[Port("bands", n, feedthrough=False), Port("excited", 1, feedthrough=False)],
+            inputs=[Port("bands", n, feedthrough=False), Port("excited", 1, feedthrough=False)]
+            + ([Port("joint", 1, feedthrough=False)] if joint else []),
             outputs=[Port("command", 1)],
             params={
                 "window": np.array([window], dtype=np.int64),
@@ -152,6 +176,8 @@ class PlantWatch(Block):
                 "cool": np.zeros(1, dtype=np.int64),
                 "probes": np.zeros(1, dtype=np.int64),
                 "resets": np.zeros(1, dtype=np.int64),
+                "spent": np.zeros(1, dtype=np.int64),
+                "joint_seen": np.zeros(1, dtype=np.int64),
                 "log": np.full(32, 0, dtype=np.int64),
             },
             fs=fs,

@@ -45,9 +45,9 @@ def _sched_output(k, p, s):
                     c = act[i]
                     if gain[i] > out[2 * n + c]:
                         out[2 * n + c] = gain[i]
-            elif mode == TRACKING and i < r:
+            elif mode == TRACKING and i < r and p.joint_dwell[0] == 0:
                 out[n + i] = 1.0
-    elif mode == TRACKING:
+    elif mode == TRACKING and p.joint_dwell[0] == 0:
         for i in range(n):
             out[n + i] = 1.0
     out[2 * n + n_act] = r
@@ -183,7 +183,8 @@ class RegionScheduler(Block):
     sequential schedule in which a region, once converged, keeps its controller adapting (its
     model stays frozen, its excitation off), so that W_i follows a vibration that drifts: the
     ``adapt`` output of every region before the active one is 1.0, and after the last region
-    all are.
+    all are; with ``joint_dwell > 0`` it tracks through the joint phase instead (the regions
+    sequential as in Algorithm 1, then the joint controller adapts, ``joint_dwell`` long).
 
     Ports: inputs ``theta0`` .. ``theta{N-1}`` (the controllers' theta, no feedthrough); outputs
     ``identify0..N-1``, ``adapt0..N-1`` (1.0 / 0.0), ``level0..A-1`` (excitation level per

@@ -20,7 +20,8 @@ Blocks (names in the graph)::
                       excitation = "auto"), fed by e_bands (Mux of every e_i)
     probes            pes, u:{act}, region, theta_q{i}, theta_s{i}
 
-With ``spec.schedule.joint_dwell > 0`` (the optional joint phase) also::
+With ``spec.schedule.joint_dwell > 0`` (the optional joint phase), or the joint tracking
+(``mode = "tracking"``, ``tracking = "joint"``: the joint phase to the end of the run) also::
 
     xcorr{i}          CrossCorrelationIdentifier: FIR model G_i of R from e and the excitation
     fxref{i}          FIRReference x_i = G_i a_i
@@ -196,11 +197,11 @@ def frequency_separation(
             identify_during_control=sched.identify_during_control,
             excite_during_control=sched.excite_during_control,
             mode=sched.mode,
-            joint_dwell=sched.joint_dwell,
+            joint_dwell=sched.joint_samples(spec.samples),
             listen=sched.listen,
         )
     g.add("scheduler", scheduler)
-    joint = sched.joint_dwell > 0
+    joint = sched.joint_samples(spec.samples) > 0
     if joint:
         r0 = spec.regions[0]
         g.add(
@@ -211,6 +212,8 @@ def frequency_separation(
                 lam=sched.lambda_joint or r0.lambda_q,
                 p0=sched.p0_joint,
                 trace_max=r0.trace_max,
+                watched=sched.joint_tracking and sched.supervised,
+                prior=sched.joint_prior,
             ),
         )
 
@@ -327,9 +330,10 @@ def _add_region(
 
 def _wire_plant_watch(g: Graph, spec: FreqSepSpec) -> None:
     """``plant_watch``: every region's control judged together (:class:`~freqsep.blocks.
-    PlantWatch`), for the controllers that take its ``command``."""
-    ctrls = [Names.controller(i) for i in range(len(spec.regions))]
-    ctrls = [c for c in ctrls if g.blocks[c].input("command") is not None]
+    PlantWatch`), for the controllers that take its ``command`` (and the joint controller of
+    the joint tracking)."""
+    ctrls = [Names.controller(i) for i in range(len(spec.regions))] + ["joint"]
+    ctrls = [c for c in ctrls if c in g.blocks and g.blocks[c].input("command") is not None]
     if not ctrls:
         return
     s = spec.schedule
@@ -342,9 +346,12 @@ def _wire_plant_watch(g: Graph, spec: FreqSepSpec) -> None:
             window=s.supervisor_window,
             margin_db=max(s.supervisor_margin_db, DEFAULT_SPILL_MARGIN_DB),
             listen=s.listen,
+            joint="joint" in ctrls,
         ),
     )
-    g.connect("e_bands", "plant_watch.bands")
+    if "joint" in ctrls:
+        g.connect("scheduler.joint", "plant_watch.joint")
+    g.connect("e_bands" if len(spec.regions) > 1 else "bank_e.out0", "plant_watch.bands")
     g.connect("scheduler.excited", "plant_watch.excited")
     for c in ctrls:
         g.connect("plant_watch", f"{c}.command")
@@ -410,10 +417,13 @@ def _wire_joint(g: Graph, spec: FreqSepSpec, n_q: int) -> None:
                 "blocks.excitation: the joint phase (schedule.joint_dwell > 0) needs an "
                 f"excitation block with a 'w' output (its unit sequence); '{exc}' has none"
             )
-        g.add(f"xcorr{i}", blocks.CrossCorrelationIdentifier(taps, r.excitation))
+        auto = r.excitation == AUTO
+        g.add(f"xcorr{i}", blocks.CrossCorrelationIdentifier(taps, None if auto else r.excitation))
         g.add(f"fxref{i}", blocks.FIRReference(taps))
         g.connect("e", f"xcorr{i}.e")
         g.connect(f"{exc}.w", f"xcorr{i}.w")
+        if auto:
+            g.connect(f"{exc}.out", f"xcorr{i}.x")
         g.connect(f"scheduler.identify{i}", f"xcorr{i}.enable")
         g.connect(f"bank_a.out{i}", f"fxref{i}.a")
         g.connect(f"xcorr{i}.g", f"fxref{i}.g")
@@ -426,6 +436,8 @@ def _wire_joint(g: Graph, spec: FreqSepSpec, n_q: int) -> None:
         )
         if g.blocks[f"{Names.controller(i)}"].input("theta_joint") is not None:
             g.connect(f"joint.theta{i}", f"{Names.controller(i)}.theta_joint")
+        if g.blocks[f"{Names.controller(i)}"].input("joint") is not None:
+            g.connect("scheduler.joint", f"{Names.controller(i)}.joint")
 
 
 # ------------------------------------------------------------------ variants by name
@@ -476,11 +488,13 @@ def _rls_identifier(r, i, spec, **kw):
 
 
 def supervisor_options(spec: FreqSepSpec) -> dict:
-    """The controllers' ``supervisor_*`` parameters from ``spec.schedule`` (off in the joint
-    phase, whose taps the followers copy)."""
+    """The controllers' ``supervisor_*`` parameters from ``spec.schedule`` (off with the
+    optional joint phase, whose taps the followers copy; on with the joint tracking, whose
+    followers supervise their regions until the joint phase)."""
     s = spec.schedule
+    off = s.joint_samples(spec.samples) > 0 and not s.joint_tracking
     return {
-        "supervisor_window": 0 if s.joint_dwell > 0 else s.supervisor_window,
+        "supervisor_window": 0 if off else s.supervisor_window,
         "supervisor_margin_db": s.supervisor_margin_db,
         "supervisor_reopen": s.supervisor_reopen,
         "supervisor_max_strikes": s.supervisor_max_strikes,
@@ -488,10 +502,11 @@ def supervisor_options(spec: FreqSepSpec) -> dict:
 
 
 def _rls_controller(r, i, spec, **kw):
-    joint = spec.schedule.joint_dwell > 0
+    s = spec.schedule
+    joint = s.joint_samples(spec.samples) > 0
     kind = blocks.FxRLSFollower if joint else blocks.FxRLSController
     watch = {}
-    if not joint and len(spec.regions) > 1:
+    if (s.joint_tracking or not joint) and len(spec.regions) > 1:
         # the supervisor watches every band for this region's spill, and probes (its slot: i)
         watch = {"supervisor_bands": len(spec.regions), "supervisor_slot": i}
     return kind(
@@ -698,7 +713,7 @@ def _excitation(spec: FreqSepSpec, v: ExcitationVariant, act: str):
         taps = np.tile(h, (H.shape[0], 1))  # the same filter whichever region is active
     elif v.kind == "band" or (v.kind == "white" and spec.schedule.band_limited_excitation):
         taps = H
-    unit = spec.schedule.joint_dwell > 0
+    unit = spec.schedule.joint_samples(spec.samples) > 0
     if v.kind == "file":
         from ..library.signals_io import SignalsIOError, open_array
 

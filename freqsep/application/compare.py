@@ -36,8 +36,10 @@ Figures, per algorithm (see :func:`compare` for the JSON):
 * ``ns_per_sample``: wall time of the compiled loop alone divided by ``n``, in nanoseconds,
   measured in this process after the graph was compiled (or loaded from the cache);
 * ``adapted_parameters``: FREQ_SEPA ``sum_i (len(theta_s,i) + len(theta_q,i))`` =
-  ``sum_i (n_a + n_b + n_m + n_q)``; full band ``n_act n_taps`` controller taps, plus
-  ``n_act (model_taps - model_delay)`` adapted model taps with online modelling
+  ``sum_i (n_a + n_b + n_m + n_q)``, plus ``N reference_taps`` with a joint phase (its
+  cross-correlation models G_i, the joint tracking's too); full band ``n_act n_taps``
+  controller taps, plus ``n_act (model_taps - model_delay)`` adapted model taps with online
+  modelling
   (:func:`fullband_parameters`);
 * ``converge_samples``: :func:`converge_samples` of the running attenuation
   :func:`running_attenuation_db` (sliding window of :data:`CONVERGE_WINDOW` samples,
@@ -444,10 +446,18 @@ def _run_freqsep(cfg: RunConfig, a: np.ndarray, d: np.ndarray) -> tuple[np.ndarr
     info = {
         "ns_per_sample": 1e9 * float(res.metrics["simulation_seconds"]) / n,
         "adapted_parameters": int(
-            sum(np.size(t) for t in exp.theta_s) + sum(np.size(t) for t in exp.theta_q)
+            sum(np.size(t) for t in exp.theta_s)
+            + sum(np.size(t) for t in exp.theta_q)
+            + _joint_model_taps(cfg.spec, n)
         ),
     }
     return e, info
+
+
+def _joint_model_taps(spec, n: int) -> int:
+    """The joint phase's cross-correlation FIR models (``reference_taps`` per region), if any."""
+    s = spec.schedule
+    return len(spec.regions) * s.reference_taps if s.joint_samples(n) > 0 else 0
 
 
 P0_ORACLE = 30.0

@@ -41,6 +41,7 @@ prints every key with its default and meaning, from :func:`describe_keys`)::
 
     [schedule]                # see freqsep.application.ScheduleSpec
     mode = "sequential"       # or "tracking" (the built-in run's), "simultaneous"
+    tracking = "joint"        # mode "tracking": the joint phase to the end, or "regions"
     listen = 20000            # samples of listening before anything starts
     warmup = 100000
     min_dwell = 150000
@@ -251,8 +252,9 @@ BUILTIN = {
     },
 }
 """The built-in run (``freqsep run`` with no config): the benchmark drive, case 2, in the
-robust default: ``tracking`` schedule, automatic excitation (``excitation = "auto"``, the
-default), the regions' supervisors on (the default)."""
+robust default: ``tracking`` schedule (jointly: ``tracking = "joint"``, the default),
+automatic excitation (``excitation = "auto"``, the default), the regions' supervisors and the
+PlantWatch on (the default)."""
 
 
 def default_config(overrides: Mapping[str, Any] | None = None) -> RunConfig:

@@ -172,6 +172,7 @@ def delayless_spec(
     schedule = dataclasses.replace(
         spec.schedule,
         mode="tracking",
+        tracking="regions",
         min_dwell=0,
         max_dwell=int(dwell),
         check_every=int(dwell),

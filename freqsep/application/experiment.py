@@ -266,7 +266,11 @@ def run_experiment(
             raise _explained(exc, built, sim) from None
         t2 = time.perf_counter()
         if done < 0:
-            done = _schedule_done(sim.state(names.scheduler)["events"])
+            done = _schedule_done(
+                sim.state(names.scheduler)["events"],
+                len(spec.regions),
+                spec.schedule.joint_tracking,
+            )
         e = rec[pes]
         if saver is not None:
             saver.update(sig, rec)
@@ -454,8 +458,12 @@ class _WindowPeaks:
         return {"without": without, "with": with_}
 
 
-def _schedule_done(events: np.ndarray) -> int:
-    return int(events[:, 1].max()) if np.all(events[:, 1] >= 0) else -1
+def _schedule_done(events: np.ndarray, n_regions: int, joint_tracking: bool) -> int:
+    """The sample at which the schedule was done (-1: not yet): the last region froze, and an
+    optional joint phase ended; the joint tracking's phase lasts to the end of the run, so
+    there the regions' last freeze (the joint phase's start)."""
+    rows = events[:n_regions] if joint_tracking else events
+    return int(rows[:, 1].max()) if np.all(rows[:, 1] >= 0) else -1
 
 
 def _evaluate(res: ExperimentResult, evaluator, done: int) -> None:

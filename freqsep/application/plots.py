@@ -590,6 +590,10 @@ def trace_figure(res) -> Figure:
     _place(fig, ax, right=leg)
     _line_labels(ax, frozen, fontsize=7, color="k")
     _line_labels(ax, [(k / spec.fs, f"R{i}", "reverted") for i, k in reverts], 6, "tab:orange")
+    if len(res.events) > n_reg and res.events[n_reg][0] >= 0:
+        k = res.events[n_reg][0] / spec.fs
+        ax.axvline(k, color="tab:green", ls="-.", lw=0.9)
+        _line_labels(ax, [(k, "joint phase", "starts")], 7, "tab:green")
     return fig
 
 

@@ -116,8 +116,12 @@ class ScheduleSpec:
     """Algorithm 1's schedule (see :class:`~freqsep.blocks.RegionScheduler`).
 
     * ``mode``: ``"sequential"`` (one region after another, Algorithm 1), ``"simultaneous"``
-      (every region at once) or ``"tracking"`` (sequential, and a converged region's controller
-      keeps adapting through its frozen model, so that it follows a drifting vibration);
+      (every region at once) or ``"tracking"`` (sequential, and the control keeps adapting after
+      the regions converged, so that it follows a drifting vibration; how: ``tracking``);
+    * ``tracking``: in mode ``"tracking"``, ``"joint"`` (the default: once the last region
+      froze, the joint phase below runs to the end of the run, every W_i adapting together on
+      the full-band PES) or ``"regions"`` (each converged region's controller keeps adapting
+      on its own subband PES through its frozen ARX model);
     * ``warmup``: samples of identification (with excitation) before a region's controller
       starts;
     * ``min_dwell``: fewest samples of a region's controller phase before it may freeze;
@@ -129,9 +133,14 @@ class ScheduleSpec:
     * ``error``: ``"subband"`` (FxRLS on e_i with x_i delayed by the bank delay) or
       ``"fullband"`` (FxRLS on the PES e);
     * ``band_limited_excitation``: filter the excitation with the active region's bank filter;
-    * ``joint_dwell``: samples of the optional joint phase (0: none, see below);
+    * ``joint_dwell``: samples of the optional joint phase (0: none, see below; with mode
+      ``"tracking"`` and ``tracking = "joint"``, 0 means to the end of the run);
     * ``reference_taps``: taps of the joint phase's cross-correlation models G_i of R;
-    * ``p0_joint``: initial covariance of the joint FxRLS (times the identity);
+    * ``p0_joint``: initial covariance of the joint FxRLS (times the identity); default: scaled
+      to the data, ``I / (joint_prior mean phi_j^2)`` measured over the first ``joint_prior``
+      samples of the joint phase, the taps held meanwhile (a prior worth that many samples of
+      data: a fixed p0 that suits one drive's signal scale gave a start transient on another);
+    * ``joint_prior``: samples of that measurement (with ``p0_joint`` unset);
     * ``lambda_joint``: forgetting factor of the joint FxRLS (default: region 0's ``lambda_q``);
     * ``listen``: samples at the start in which nothing adapts and nothing is excited: the
       supervisors and the automatic excitation measure the PES without control then;
@@ -155,11 +164,14 @@ class ScheduleSpec:
     ``p0_joint`` times the identity, forgetting factor ``lambda_joint`` (default: region 0's
     ``lambda_q``), warm-started from the regions' W_i) adapts for
     ``joint_dwell`` samples and then freezes (see
-    :class:`~freqsep.blocks.JointFxRLSController`). It needs the sequential mode and white
-    excitation that stays on whenever an identifier adapts.
+    :class:`~freqsep.blocks.JointFxRLSController`). It needs the sequential or tracking mode
+    and white excitation that stays on whenever an identifier adapts. In mode ``"tracking"``
+    (``tracking = "joint"``) the supervisors stay on: the regions' until the joint phase, then
+    the :class:`~freqsep.blocks.PlantWatch`'s all-off probes judge the joint control.
     """
 
     mode: str = "sequential"
+    tracking: str = "joint"
     warmup: int = 100_000
     min_dwell: int = 150_000
     max_dwell: int = 350_000
@@ -171,7 +183,8 @@ class ScheduleSpec:
     band_limited_excitation: bool = False
     joint_dwell: int = 0
     reference_taps: int = 128
-    p0_joint: float = 100.0
+    p0_joint: float | None = None
+    joint_prior: int = 2_000
     lambda_joint: float | None = None
     listen: int = DEFAULT_WINDOW
     excitation_ratio_db: float = 10.0
@@ -186,6 +199,17 @@ class ScheduleSpec:
     def supervised(self) -> bool:
         """Whether the regions' supervisors are on (``supervisor_window > 0``)."""
         return self.supervisor_window > 0
+
+    @property
+    def joint_tracking(self) -> bool:
+        """Whether the control tracks jointly (mode ``"tracking"``, ``tracking = "joint"``)."""
+        return self.mode == "tracking" and self.tracking == "joint"
+
+    def joint_samples(self, samples: int) -> int:
+        """Samples of the joint phase in a run of ``samples`` (0: no joint phase)."""
+        if self.joint_tracking:
+            return self.joint_dwell or samples
+        return self.joint_dwell
 
 
 AUTO = "auto"
@@ -358,10 +382,10 @@ def check_spec(spec: FreqSepSpec) -> None:
                 "schedule.listen: excitation = 'auto' measures the PES in the listening phase; "
                 "give listen > 0 (e.g. 20000) or explicit excitation levels"
             )
-        if s.mode == "simultaneous" or s.joint_dwell > 0:
+        if s.mode == "simultaneous":
             raise SpecError(
                 "regions.excitation: 'auto' needs schedule.mode = 'sequential' or 'tracking' "
-                "(one region excited at a time) and no joint phase; give explicit levels"
+                "(one region excited at a time); give explicit levels"
             )
     _whole(s.supervisor_window, "schedule.supervisor_window", 0, " (0: no supervisor)")
     _whole(s.supervisor_reopen, "schedule.supervisor_reopen", 0)
@@ -371,6 +395,8 @@ def check_spec(spec: FreqSepSpec) -> None:
             "schedule.supervisor_margin_db: must be a finite margin >= 0 dB, "
             f"got {s.supervisor_margin_db!r}"
         )
+    if s.tracking not in ("joint", "regions"):
+        raise SpecError(f"schedule.tracking: must be 'joint' or 'regions', got {s.tracking!r}")
     if s.error not in ("subband", "fullband"):
         raise SpecError(f"schedule.error: must be 'subband' or 'fullband', got {s.error!r}")
     for key in ("warmup", "max_dwell", "check_every"):
@@ -400,27 +426,33 @@ def _check_joint(spec: FreqSepSpec) -> None:
     s = spec.schedule
     _whole(s.joint_dwell, "schedule.joint_dwell", 0, " (0: no joint phase)")
     _whole(s.reference_taps, "schedule.reference_taps", 1)
-    _positive(s.p0_joint, "schedule.p0_joint")
+    if s.p0_joint is not None:
+        _positive(s.p0_joint, "schedule.p0_joint")
+    _whole(s.joint_prior, "schedule.joint_prior", 1)
     if s.lambda_joint is not None:
         _in_unit_interval(s.lambda_joint, "schedule.lambda_joint")
-    if s.joint_dwell == 0:
+    if s.joint_samples(spec.samples) == 0:
         return
-    if s.mode != "sequential":
+    key = "schedule.tracking = 'joint'" if s.joint_tracking else "schedule.joint_dwell"
+    if s.mode == "simultaneous":
         raise SpecError(
-            "schedule.joint_dwell: the joint phase needs mode = 'sequential' (one excited "
+            f"{key}: the joint phase needs mode = 'sequential' or 'tracking' (one excited "
             f"region at a time for its cross-correlation model), got mode = {s.mode!r}"
         )
     if s.band_limited_excitation:
         raise SpecError(
-            "schedule.joint_dwell: the joint phase's cross-correlation model needs white "
+            f"{key}: the joint phase's cross-correlation model needs white "
             "excitation; set band_limited_excitation = false"
+            + (" or schedule.tracking = 'regions'" if s.joint_tracking else "")
         )
     if s.identify_during_control and not s.excite_during_control:
         raise SpecError(
-            "schedule.joint_dwell: with identify_during_control = true the excitation must "
+            f"{key}: with identify_during_control = true the excitation must "
             "stay on too (excite_during_control = true), or the cross-correlation model is biased"
         )
     for i, r in enumerate(spec.regions):
+        if r.excitation == AUTO:
+            continue
         if not r.excitation > 0:
             raise SpecError(
                 f"regions[{i}].excitation: the joint phase needs a level > 0 in every region "

@@ -86,8 +86,12 @@ def test_adapted_parameters_follow_the_formula(run):
     rows = result["algorithms"]
     spec = cfg.spec
     n_act = len(spec.actuator_names)
-    assert rows["freqsep"]["adapted_parameters"] == sum(
-        r.n_a + r.n_b + r.n_m + r.n_q for r in spec.regions
+    # the identifiers and W_i, and the joint tracking's cross-correlation FIR models G_i
+    assert spec.schedule.joint_tracking
+    assert (
+        rows["freqsep"]["adapted_parameters"]
+        == sum(r.n_a + r.n_b + r.n_m + r.n_q for r in spec.regions)
+        + len(spec.regions) * spec.schedule.reference_taps
     )
     assert rows["fxrls_oracle"]["adapted_parameters"] == n_act * 64
     # the identifiers', and each region part's band-basis coefficients (RLS)

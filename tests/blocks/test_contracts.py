@@ -320,6 +320,10 @@ def test_excitation_contract(case, check_contract):
 _JOINT_EN = ((np.arange(N) >= M) & (np.arange(N) < 300)).astype(float)
 _JOINT_EN_LATE = _JOINT_EN.copy()
 _JOINT_EN_LATE[M] = 0.0
+# a watched joint controller: muted for a while after it started, then reset
+_JOINT_COMMAND = np.zeros(N)
+_JOINT_COMMAND[230:240] = 1.0
+_JOINT_COMMAND[260] = 2.0
 # the follower copies theta_joint while enable is off and adapts while on: off at M only, so
 # theta_joint(M) is taken at M and x(M) (a past tap at M + 1) and e (changed from M on) act
 # through the step at M + 1, all visible at M + 2
@@ -389,6 +393,47 @@ JOINT_CASES = {
         2,
         120,
     ),
+    "xcorr_varying_level": (
+        lambda: blocks.CrossCorrelationIdentifier(8, None),
+        {"e": _x(N, 95), "w": _x(N, 96), "enable": ON, "x": 3.0 * _x(N, 96)},
+        {"enable": OFF_AT_M},
+        1,
+        120,
+    ),
+    "joint_controller_watched_fitted_prior": (
+        lambda: blocks.JointFxRLSController(2, 3, lam=0.99, p0=None, prior=20, watched=True),
+        {
+            "a": _x((N, 2), 97),
+            "x": _x((N, 2), 98),
+            "e": _x(N, 99),
+            "enable": _JOINT_EN,
+            "theta_init": 0.3 * _x((N, 6), 100),
+            "command": _JOINT_COMMAND,
+        },
+        {"enable": _JOINT_EN_LATE},
+        # x and e act only once the prior's 20 samples are measured; a command at its changes
+        {"enable": 1, "x": None, "e": None, "command": None},
+        N,
+    ),
+    "follower_watching": (
+        lambda: blocks.FxRLSFollower(
+            3, lam=0.99, supervisor_window=1_001, supervisor_bands=2, supervisor_slot=1
+        ),
+        {
+            "a": _x(N, 101),
+            "x": _x(N, 102),
+            "e": _x(N, 70),
+            "enable": _FOLLOW_EN,
+            "excited": np.zeros(N),
+            "bands": _x((N, 2), 103),
+            "command": np.zeros(N),
+            "theta_joint": _x((N, 3), 104),
+            "joint": (np.arange(N) >= 300).astype(float),
+        },
+        {"enable": ON, "e": _E_FROM_M},
+        {"bands": None, "command": None, "joint": None},  # at window ends / from 300 on
+        120,
+    ),
     "follower_scalar_delayed": (
         lambda: blocks.FxRLSFollower(1, lam=0.99, delay=1),
         {
@@ -409,8 +454,10 @@ JOINT_CASES = {
 @pytest.mark.parametrize("case", sorted(JOINT_CASES))
 def test_joint_contract(case, check_contract):
     make, inputs, perturb, lag, n_debug = JOINT_CASES[case]
+    if isinstance(lag, dict):
+        lag = {**dict.fromkeys(inputs, 1 if "excited" not in inputs else 2), **lag}
     if "excited" in inputs:
-        lag = {**dict.fromkeys(inputs, lag), "excited": None}
+        lag = {**(lag if isinstance(lag, dict) else dict.fromkeys(inputs, lag)), "excited": None}
     check_contract(make, inputs, perturb=perturb, later_effect=lag, n_debug=n_debug)
 
 

@@ -78,13 +78,13 @@ def test_fir_reference_equals_lfilter():
     np.testing.assert_allclose(x[1000:], signal.lfilter(taps, [1.0], a)[1000:], rtol=0, atol=1e-12)
 
 
-def joint_graph(a_list, d, plants, n_q, enable, theta_init, p0=1e3):
+def joint_graph(a_list, d, plants, n_q, enable, theta_init, p0=1e3, **kw):
     """e = d + sum_i R_i u_i, u_i from the joint controller; x_i = R_i a_i (exact models)."""
     N = len(a_list)
     g = graphs.Graph(fs=FS)
     g.add("d", blocks.ArraySource(d))
     g.add("en", blocks.ArraySource(enable))
-    g.add("J", blocks.JointFxRLSController(N, n_q, lam=1.0, p0=p0, trace_max=1e9))
+    g.add("J", blocks.JointFxRLSController(N, n_q, lam=1.0, p0=p0, trace_max=1e9, **kw))
     g.add("ma", blocks.Mux([1] * N))
     g.add("mx", blocks.Mux([1] * N))
     g.add("th0", blocks.Constant(theta_init))
@@ -224,3 +224,142 @@ def test_scheduler_joint_phase_timing_and_unchanged_outputs():
     assert sim1.state("sch")["events"].tolist() == [[10, 30], [40, 60], [60, 110]]
     assert np.flatnonzero(rec1["joint"]).tolist() == list(range(60, 110))
     assert np.all(rec1["region"][60:] == 2)
+
+
+def test_cross_correlation_identifier_with_a_varying_level_divides_by_sum_x_w():
+    """level=None: the excitation x = level(k) w(k) is an input, G_j = sum e w(k-j) / sum x w.
+    With a level that steps 1 -> 4 -> 2 the estimate is the closed form, and unbiased (within
+    its statistical error); a fixed-level estimate with the level it ended at is biased."""
+    rng = np.random.default_rng(6)
+    n, T = 60_000, 12
+    r = signal.lfilter([0.0, 0.8, -0.3], [1.0, -0.5], np.r_[1.0, np.zeros(T - 1)])
+    w = rng.standard_normal(n)
+    level = np.repeat([1.0, 4.0, 2.0], n // 3)
+    x = level * w
+    e = signal.lfilter(r, [1.0], x) + 0.5 * rng.standard_normal(n)
+    g = graphs.Graph(fs=FS)
+    for name, sig in (("e", e), ("w", w), ("x", x)):
+        g.add(name, blocks.ArraySource(sig))
+    g.add("on", blocks.Constant(1.0))
+    g.add("id", blocks.CrossCorrelationIdentifier(T, None))
+    for p in ("e", "w", "x"):
+        g.connect(p, f"id.{p}")
+    g.connect("on", "id.enable")
+    g.add("g", blocks.Probe())
+    g.connect("id.g", "g")
+    G = g.compile().run(n)["g"][-1]
+    m = n - 1
+    c = np.array([np.dot(e[j:m], w[: m - j]) for j in range(T)])
+    np.testing.assert_allclose(G, c / np.dot(x[:m], w[:m]), rtol=1e-9, atol=1e-12)
+    assert np.max(np.abs(G - r)) < 0.03 * np.max(np.abs(r))
+    fixed = c / (level[-1] * np.dot(w[:m], w[:m]))
+    assert np.max(np.abs(fixed - r)) > 0.1 * np.max(np.abs(r))  # why the input is needed
+
+
+def test_watched_joint_controller_follows_mute_reset_and_off():
+    """command 1 (a PlantWatch probe): outputs u_i zero, no adaptation (the theta outputs show
+    the taps it holds); back to 0: the held taps applied again; 2 once adapting: theta = 0 and
+    F = p0 I (re-adapts from zero); 3: zero for good, whatever comes after. Before its phase a
+    reset is not its own (the taps it applies are the regions'): it keeps applying theta_init."""
+    n, n_q = 12_000, 2
+    a_list, d, plants = two_region_problem(n, seed=4)
+    enable = np.r_[np.zeros(2000), np.ones(n - 2000)]
+    cmd = np.zeros(n)
+    cmd[500] = 2.0  # before the phase: not its own reset
+    cmd[3000:3500] = 1.0  # a probe
+    cmd[6000] = 2.0  # a reset
+    cmd[9000] = 3.0  # off
+    cmd[10_000:10_100] = 1.0  # a later probe changes nothing
+    th0 = np.array([0.3, -0.1, 0.2, 0.05])
+    g = joint_graph(a_list, d, plants, n_q, enable, th0, watched=True)
+    g.add("cmd", blocks.ArraySource(cmd))
+    g.connect("cmd", "J.command")
+    sim = g.compile()
+    rec = sim.run(n)
+    th, u0 = rec["p_theta"], rec["pu0"]
+    assert np.all(th[:2001] == th0)  # the reset at 500 did not touch theta_init's taps
+    # muted: command read at k takes effect at k + 1 (no feedthrough)
+    assert np.all(u0[3001:3501] == 0.0) and np.any(u0[2990:3001] != 0.0)
+    assert np.all(th[3001:3501] == th[3001]) and np.any(th[3000] != 0.0)
+    # the held taps back (one RLS step at 3500 from them), not re-adapted from zero
+    np.testing.assert_allclose(th[3501], th[3000], atol=0.02)
+    # reset at 6000: theta = 0, F = p0 I, and the same update takes the closed-form first RLS
+    # step from zero
+    k = 6000
+    xs = [signal.lfilter(b, [1.0], a) for a, b in zip(a_list, plants, strict=True)]
+    phi = np.concatenate([[x[k - j] for j in range(n_q)] for x in xs])
+    step = -1e3 * phi * rec["p_e"][k] / (1.0 + 1e3 * phi @ phi)
+    np.testing.assert_allclose(th[k + 1], step, rtol=1e-9, atol=1e-12)
+    assert np.all(th[9001:] == 0.0) and np.all(u0[9001:] == 0.0)
+    assert sim.state("J")["watch"][0] == 3
+
+
+def test_watching_follower_copies_the_joint_taps_and_stops_judging_in_the_joint_phase():
+    """With the band watch the follower supervises until joint > 0.5; then it copies
+    theta_joint and its supervisor's window counters stand still."""
+    n, W = 30_000, 2_000
+    rng = np.random.default_rng(9)
+    g = graphs.Graph(fs=FS)
+    for name in ("a", "x", "e"):
+        g.add(name, blocks.ArraySource(rng.standard_normal(n)))
+    g.add("en", blocks.ArraySource(np.r_[np.zeros(W), np.ones(5 * W), np.zeros(n - 6 * W)]))
+    g.add("jt", blocks.ArraySource((np.arange(n) >= 10 * W + 7).astype(float)))
+    g.add("tj", blocks.Constant([0.4, -0.2]))
+    g.add("bands", blocks.Constant([1.0, 1.0]))
+    g.add("zero", blocks.Constant(0.0))
+    W_ = blocks.FxRLSFollower(2, supervisor_window=W, supervisor_bands=2, supervisor_slot=0)
+    g.add("W", W_)
+    assert W_.input("joint") is not None
+    for p in ("a", "x", "e"):
+        g.connect(p, f"W.{p}")
+    g.connect("en", "W.enable")
+    g.connect("zero", "W.excited")
+    g.connect("zero", "W.command")
+    g.connect("bands", "W.bands")
+    g.connect("tj", "W.theta_joint")
+    g.connect("jt", "W.joint")
+    g.add("th", blocks.Probe())
+    g.connect("W.theta", "th")
+    sim = g.compile()
+    th = sim.run(10 * W + 8)["th"]
+    n_before = int(sim.state("W")["sup_n"][0])
+    assert n_before > 0
+    th = np.vstack([th, sim.run(n - 10 * W - 8)["th"]])
+    st = sim.state("W")
+    assert int(st["sup_n"][0]) == n_before  # nothing accumulated in the joint phase
+    assert np.all(th[10 * W + 9 :] == [0.4, -0.2])
+
+
+def test_joint_controller_fits_its_covariance_to_the_data_with_p0_none():
+    """p0=None, prior=M: for the first M enabled samples the taps are held (theta_init) and
+    C = sum phi phi^T measured; then F = (C + r (trace C / n) I)^-1 and the FxRLS runs; its
+    PES reaches the joint least-squares optimum's."""
+    n, n_q, M = 40_000, 3, 500
+    a_list, d, plants = two_region_problem(n)
+    enable = np.r_[np.zeros(1000), np.ones(n - 1000)]
+    th0 = np.full(2 * n_q, 0.1)
+    g = joint_graph(a_list, d, plants, n_q, enable, th0, p0=None, prior=M)
+    sim = g.compile()
+    first = sim.run(1000 + M)
+    xs = [signal.lfilter(b, [1.0], a) for a, b in zip(a_list, plants, strict=True)]
+    ks = np.arange(1000, 1000 + M)
+    Phi = np.column_stack([x[ks - j] for x in xs for j in range(n_q)])
+    C = Phi.T @ Phi
+    C_reg = C + blocks.joint.PRIOR_RIDGE * np.trace(C) / C.shape[0] * np.eye(C.shape[0])
+    np.testing.assert_allclose(sim.state("J")["P"], np.linalg.inv(C_reg), rtol=1e-8)
+    rest = sim.run(n - 1000 - M)
+    th = np.vstack([first["p_theta"], rest["p_theta"]])
+    e = np.r_[first["p_e"], rest["p_e"]]
+    assert np.all(th[: 1000 + M + 1] == th0)  # held while measuring
+    assert np.any(th[1000 + M + 1] != th0)
+    cols = []
+    for x in xs:
+        cols += [np.r_[np.zeros(j), x[: n - j]] for j in range(n_q)]
+    X = np.column_stack(cols)
+    w_ls = np.linalg.lstsq(X, -d, rcond=None)[0]
+    tail = slice(n - 5000, n)
+    e_ls = d + X @ w_ls
+    # within 10 %: the prior still weighs in the directions the coupled references hardly
+    # excite (it is worth M samples there, against about 39,000 of data in the others)
+    assert np.mean(e[tail] ** 2) < 1.10 * np.mean(e_ls[tail] ** 2)
+    assert np.mean(e[tail] ** 2) < 0.2 * np.mean(d[tail] ** 2)

@@ -21,10 +21,11 @@ def _signals(n, seed=0):
     return a, d + 1e-3 * rng.standard_normal(n)
 
 
-def _run(taps, *, max_resets=3, n=30 * W, seed=0):
+def _run(taps, *, max_resets=3, n=30 * W, seed=0, joint=None, again=None):
     """One watching controller (its own supervisor made blind: 100 dB margins, no re-opening)
     with fixed taps from sample W on, e = d + R W a, bands = [e, d1]; a PlantWatch listening
-    over [0, W) commands it."""
+    over [0, W) commands it. ``joint``: the PlantWatch's joint input (a signal); ``again``: a
+    sample at which the taps are set once more."""
     a, d = _signals(n, seed)
     d1 = 0.2 * np.random.default_rng(seed + 1).standard_normal(n)
     g = graphs.Graph(fs=1.0)
@@ -41,7 +42,13 @@ def _run(taps, *, max_resets=3, n=30 * W, seed=0):
             supervisor_bands=2,
         ),
     )
-    g.add("watch", blocks.PlantWatch(2, window=W, listen=W, max_resets=max_resets))
+    g.add(
+        "watch",
+        blocks.PlantWatch(2, window=W, listen=W, max_resets=max_resets, joint=joint is not None),
+    )
+    if joint is not None:
+        g.add("jt", blocks.ArraySource(joint))
+        g.connect("jt", "watch.joint")
     g.add("R", blocks.FIR(PLANT))
     g.add("Rx", blocks.FIR(PLANT))
     g.add("e", blocks.Sum("++"))
@@ -63,12 +70,19 @@ def _run(taps, *, max_resets=3, n=30 * W, seed=0):
         g.add(name, blocks.Probe())
         g.connect(src, name)
     sim = g.compile()
-    first = sim.run(W)
+    parts = [sim.run(W)]
     sim.set_state("W", "theta", np.asarray(taps, dtype=float))
-    rest = sim.run(n - W)
+    if again is not None:
+        parts.append(sim.run(again - W))
+        sim.set_state("W", "theta", np.asarray(taps, dtype=float))
+        parts.append(sim.run(n - again))
+    else:
+        parts.append(sim.run(n - W))
     out = {
-        k: np.r_[first[k], rest[k]] if first[k].ndim == 1 else np.vstack([first[k], rest[k]])
-        for k in first
+        k: np.concatenate([r[k] for r in parts])
+        if parts[0][k].ndim == 1
+        else np.vstack([r[k] for r in parts])
+        for k in parts[0]
     }
     return out, d, sim.state("W"), sim.state("watch")
 
@@ -105,6 +119,24 @@ def test_the_last_reset_switches_the_region_off():
     assert wst["resets"][0] == 1 and st["sup_open"][0] == -1 and np.all(st["theta"] == 0.0)
 
 
+def test_the_joint_phase_has_its_own_resets():
+    """max_resets = 2: harmful taps are reset at 3W; set again at 10W they are confirmed once
+    more: the second reset switches the region off. With ``joint = True`` and the joint phase
+    beginning between the two (at 8W), the resets before it are not counted against it: the
+    second is a reset, not a switch-off."""
+    RESET, OFF = blocks.plantwatch.RESET, blocks.plantwatch.OFF
+    out, _, st, wst = _run(-TARGET, max_resets=2, again=10 * W)
+    cmd = out["cmd"].ravel()
+    assert cmd[3 * W] == RESET and np.count_nonzero(cmd == OFF) == 1
+    assert st["sup_open"][0] == -1
+    joint = (np.arange(30 * W) >= 8 * W).astype(float)
+    out, _, st, wst = _run(-TARGET, max_resets=2, again=10 * W, joint=joint)
+    cmd = out["cmd"].ravel()
+    assert np.count_nonzero(cmd == RESET) == 2 and np.count_nonzero(cmd == OFF) == 0
+    assert wst["resets"][0] == 2 and wst["spent"][0] == 1
+    assert st["sup_open"][0] != -1
+
+
 def test_plantwatch_parameters_are_checked():
     with pytest.raises(blocks.BlockError, match="window"):
         blocks.PlantWatch(2, window=500)
@@ -126,6 +158,12 @@ def test_plantwatch_and_watching_controller_keep_the_block_contract(check_contra
         {"bands": bands, "excited": np.zeros(n)},
         n=n,
         later_effect=None,  # its inputs act at window ends only
+    )
+    check_contract(
+        lambda: blocks.PlantWatch(2, window=w, listen=w, joint=True),
+        {"bands": bands, "excited": np.zeros(n), "joint": (np.arange(n) >= 3 * w).astype(float)},
+        n=n,
+        later_effect=None,
     )
     command = np.zeros(n)
     command[3 * w : 4 * w] = blocks.plantwatch.MUTE

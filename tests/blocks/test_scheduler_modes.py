@@ -289,3 +289,22 @@ def test_tracking_keeps_converged_regions_adapting_and_listen_delays_everything(
     for port in ("identify0", "adapt0", "level0", "level1", "excited"):
         assert np.all(rec_l[port][:L] == 0.0)
         np.testing.assert_array_equal(rec_l[port][L:], rec_seq[port])
+
+
+def test_tracking_with_a_joint_phase_is_the_sequential_schedule_then_the_joint_phase():
+    """``mode = "tracking"`` with ``joint_dwell > 0`` (the joint tracking): the per-region
+    outputs are those of the sequential schedule (no region keeps adapting on its own), and the
+    joint phase follows the last freeze for ``joint_dwell`` samples."""
+    kw = dict(warmup=30, min_dwell=40, max_dwell=90, check_every=10, joint_dwell=10_000)
+    n = 600
+    thetas = [constant([1.0, 2.0], n)] * 3
+    ev_seq, rec_seq = run_scheduler(thetas, [0, 0, 1], [1.0, 2.0, 3.0], n, **kw)
+    ev, rec = run_scheduler(thetas, [0, 0, 1], [1.0, 2.0, 3.0], n, mode="tracking", **kw)
+    assert ev == ev_seq
+    last = ev[2][1]
+    assert ev[3] == [last, -1]  # the joint phase began at the last freeze and is still on
+    for port in rec_seq:
+        np.testing.assert_array_equal(rec[port], rec_seq[port], err_msg=port)
+    assert np.all(rec["joint"][last:] == 1.0) and np.all(rec["joint"][:last] == 0.0)
+    for i in range(3):
+        assert np.all(rec[f"adapt{i}"][last:] == 0.0)

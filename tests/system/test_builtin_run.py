@@ -16,13 +16,14 @@ def test_builtin_run_writes_metrics_and_figures(tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     m = json.loads((out / "metrics.json").read_text())
     assert m["schedule"]["done_at"] > 0
-    # measured (README, 2026-12-17; the robust default: tracking, automatic excitation,
-    # supervisors): 4.64 dB total, 97.5 % of the 4.76 dB structure bound; regions
-    # 5.13 / 1.20 / 0.55 / 0.17 dB (Algorithm 1 with the old fixed levels: 4.32 dB, 91 %, the
-    # MA regions -2.50 / -1.19 dB); model error medians 0.31 / 0.28 / 0.10 / 0.31. One seed:
-    # tolerances of a few tenths of a dB; no band may end worse than no control by > 0.5 dB.
-    assert 4.4 <= m["attenuation_db"]["total"] <= m["bounds_db"]["structure"] + 0.1
-    assert 0.92 <= m["fraction_of_structure_bound"] <= 1.0
+    # measured (README, 2026-12-24; the robust default: the joint tracking, automatic
+    # excitation, supervisors): 4.76 dB total, 99.9 % of the 4.76 dB structure bound; regions
+    # 5.30 / 1.05 / 0.58 / 0.12 dB (the per-region tracking before it: 4.62 dB, 97.5 %;
+    # Algorithm 1 with the old fixed levels: 4.32 dB, 91 %, the MA regions -2.50 / -1.19 dB);
+    # model error medians 0.31 / 0.28 / 0.10 / 0.33. One seed: tolerances of a few tenths of a
+    # dB; no band may end worse than no control by > 0.5 dB.
+    assert 4.5 <= m["attenuation_db"]["total"] <= m["bounds_db"]["structure"] + 0.1
+    assert 0.97 <= m["fraction_of_structure_bound"] <= 1.0 + 1e-3
     per_band = m["attenuation_db"]["per_band"]
     assert per_band[0] >= 4.8 and per_band[1] >= 0.9
     assert per_band[2] >= -0.5 and per_band[3] >= -0.5

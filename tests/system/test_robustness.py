@@ -1,12 +1,11 @@
 """The robustness test set (freqsep.application.robustness, examples/robustness/study.py): the
-robust default (tracking schedule, automatic excitation, supervisors) on vibration the configs
+robust default (the joint tracking, automatic excitation, supervisors) on vibration the configs
 were not tuned on, seed 0, judged from the saved signals against an independent least-squares
 optimum. The whole study (both drives, 5 seeds) is ``python examples/robustness/study.py``.
 
-Stationary cases must meet every target of the robustness issue. The drifting case must not
-stop, and no judged band may end worse than its floor (the supervisors' probes and the
-PlantWatch hold there); its fraction target (70 % of the last quarter's bound) is not met yet
-(see the README's robustness section), so it is not asserted here.
+Every case must meet every target of the robustness issue: no stop, no judged band below its
+floor, 80 % of the structure bound (stationary) or 70 % of the last quarter's bound on that
+quarter (drifting).
 """
 
 from __future__ import annotations
@@ -45,9 +44,8 @@ def test_robust_default_on_the_test_set(case, drive):
     assert r.stopped is None, r.stopped
     assert all(map(lambda x: x == x, r.per_band_db))  # finite figures (no NaN)
     assert r.worst_band_margin_db >= 0.0, rb.row(r)
-    if r.drifting:
-        return
-    assert r.fraction >= rb.STATIONARY_FRACTION, rb.row(r)
+    target = rb.DRIFT_FRACTION if r.drifting else rb.STATIONARY_FRACTION
+    assert r.fraction >= target, rb.row(r)
 
 
 def test_the_judge_fails_a_run_worse_than_no_control():
