@@ -205,6 +205,8 @@ PRIOR_RIDGE = 0.01
 """The isotropic part of a fitted prior, as a share of the data's mean power per tap: small, so
 that it does not slow the taps that the data excites weakly but does (two regions sharing a
 peak on their boundary), while a tap the data does not excite at all is still bounded."""
+DIAG_GROWTH = 10.0
+"""A watched controller's fitted F: no diagonal entry grows past this many times its start."""
 TRACE_GROWTH = 1e3
 """With a fitted prior the covariance's trace bound is this many times its initial trace."""
 
@@ -247,6 +249,36 @@ def invert_spd(A, out):
     return True
 
 
+@kernel(inline=False)
+def _band_ridge(p, s, C, tr):
+    """The watched controller's ridge: ``C_qq += r C_qq / (N share_b) + 1e-12 trace C`` for
+    tap q of region b (see :class:`JointFxRLSController`)."""
+    e2 = s.band_e2
+    n_reg, nq = p.n_reg[0], p.n_q[0]
+    total = 0.0
+    for b in range(n_reg):
+        total += e2[b]
+    for q in range(C.shape[0]):
+        b = q // nq
+        share = e2[b] / total if total > 0.0 else 1.0 / n_reg
+        share = max(share, 1e-12)
+        C[q, q] += PRIOR_RIDGE * C[q, q] / (n_reg * share) + 1e-12 * tr
+
+
+@kernel(inline=False)
+def _bound_diagonal(s):
+    # no coordinate of F grows past DIAG_GROWTH times its start (wind-up under forgetting)
+    P, F0 = s.P, s.Cxx
+    n = P.shape[0]
+    for q in range(n):
+        cap = DIAG_GROWTH * F0[q, q]
+        if P[q, q] > cap > 0.0:
+            c = np.sqrt(cap / P[q, q])
+            for r in range(n):
+                P[q, r] *= c
+                P[r, q] *= c
+
+
 @kernel
 def _measure_prior(p, s, phi):
     # the first `prior` samples of the phase: the taps held, C = sum phi phi^T measured; then
@@ -264,8 +296,11 @@ def _measure_prior(p, s, phi):
         tr = 0.0
         for q in range(C.shape[0]):
             tr += C[q, q]
-        for q in range(C.shape[0]):
-            C[q, q] += PRIOR_RIDGE * tr / C.shape[0]
+        if p.band_ridge[0] == 1:
+            _band_ridge(p, s, C, tr)
+        else:
+            for q in range(C.shape[0]):
+                C[q, q] += PRIOR_RIDGE * tr / C.shape[0]
         P = s.P
         if tr > 0.0:
             s.p_init[0] = C.shape[0] / tr
@@ -303,6 +338,8 @@ def _joint_update(k, p, s, a, x, e, enable, theta_init):
             _measure_prior(p, s, phi)
         else:
             rls_step(theta, P, phi, -e, p.lam[0], s.trace_cap[0], Pphi)
+            if p.band_ridge[0] == 1:
+                _bound_diagonal(s)
     for i in range(n_reg):
         row_push(al, ah, i, av[i])
         row_push(xl, xh, i, xv[i])
@@ -326,7 +363,7 @@ def _joint_output_watch(k, p, s, a, theta_init):
 
 
 @kernel
-def _joint_update_watch(k, p, s, a, x, e, enable, theta_init, command):
+def _joint_update_watch(k, p, s, a, x, e, enable, theta_init, command, bands):
     c = int(command + 0.5)
     if s.watch[0] != OFF:
         if c == 1:
@@ -345,7 +382,12 @@ def _joint_update_watch(k, p, s, a, x, e, enable, theta_init, command):
                         P[q, r] = s.p_init[0] if q == r else 0.0
         else:
             s.watch[0] = ACTIVE
-    _joint_update(k, p, s, a, x, e, enable if s.watch[0] == ACTIVE else 0.0, theta_init)
+    on = enable if s.watch[0] == ACTIVE else 0.0
+    if on > 0.5 and s.n_prior[0] < p.prior[0]:
+        bv = as_array(bands, s.tmp_b)
+        for b in range(bv.shape[0]):
+            s.band_e2[b] += bv[b] * bv[b]
+    _joint_update(k, p, s, a, x, e, on, theta_init)
 
 
 class JointFxRLSController(Block):
@@ -363,25 +405,34 @@ class JointFxRLSController(Block):
     are held and ``C = sum phi phi^T`` is measured, then ``F = (C + r (trace C / n) I)^-1``
     (``r`` = :data:`PRIOR_RIDGE`: a prior worth about ``prior`` samples of data, shaped like it,
     and bounded where the data does not excite a tap: no start transient, whatever the signals'
-    scale), and the trace bound becomes :data:`TRACE_GROWTH` times its trace. Before
-    the first enabled sample the block applies the taps on its ``theta_init`` input (the per-region
-    controllers' taps, copied every sample), so that the loop is the per-region one; at the
+    scale), and the trace bound becomes :data:`TRACE_GROWTH` times its trace. Watched (below),
+    the ridge is per tap and per band instead, ``r C_qq / (N share_b)`` (``share_b``: region
+    b's band's share of the PES power over the same samples, input ``bands``), and no diagonal
+    entry of F grows past :data:`DIAG_GROWTH` times its start (row and column scaled: F stays
+    symmetric positive definite). Two actuators' references differ by orders of magnitude (the
+    built-in drive's MA's by about 1e6 in power), so one ridge for all held the VCM's taps
+    nearly still; a band without vibration has a tiny share, so its taps stay near their
+    start; and without the diagonal bound such a band's directions wound up under forgetting
+    and its taps blew up. Before the first enabled sample the block applies the taps on its
+    ``theta_init`` input (the per-region controllers' taps, copied every sample), so that the
+    loop is the per-region one; at the
     first enabled sample theta starts from ``theta_init`` (warm start); once ``enable`` drops
     again theta holds (frozen).
 
     With ``watched=True`` a :class:`~freqsep.blocks.PlantWatch` judges the control (input
     ``command``): 1 mutes it (outputs ``u_i`` zero, no adaptation; the theta outputs show the
     taps it holds) for the PlantWatch's
-    probe; once its phase began, 2 resets it (theta = 0, F as at the start, then it re-adapts) and 3
-    switches it off for good (outputs zero); before, a reset or switch-off is the regions' own
+    probe; once its phase began, 2 resets it (theta = 0, F as at the start, then it re-adapts)
+    and 3 switches it off for good (outputs zero); before, a reset or switch-off is the regions' own
     controllers' (whose taps it applies), and its own phase still starts, once. State ``watch``:
     0 active, 1 muted, 3 off.
 
     Ports: inputs ``a`` (width N: [a_0 .. a_{N-1}], feedthrough), ``x`` (width N: filtered
     references, no feedthrough), ``e`` (full-band PES, no feedthrough), ``enable`` (no
-    feedthrough), ``theta_init`` (width N nQ, feedthrough) and, watched, ``command`` (no
-    feedthrough); outputs ``u0`` .. ``u{N-1}``, ``theta`` (width N nQ) and ``theta0`` ..
-    ``theta{N-1}`` (width nQ each): the taps in use.
+    feedthrough), ``theta_init`` (width N nQ, feedthrough) and, watched, ``command`` and
+    ``bands`` (width N: every region's subband PES; both no feedthrough); outputs ``u0`` ..
+    ``u{N-1}``, ``theta`` (width N nQ) and ``theta0`` .. ``theta{N-1}`` (width nQ each): the
+    taps in use.
     """
 
     output_kernel = _joint_output
@@ -421,7 +472,11 @@ class JointFxRLSController(Block):
                 Port("e", 1, feedthrough=False),
                 Port("enable", 1, feedthrough=False),
                 Port("theta_init", n),
-                *([Port("command", 1, feedthrough=False)] if self.watched else []),
+                *(
+                    [Port("command", 1, feedthrough=False), Port("bands", N, feedthrough=False)]
+                    if self.watched
+                    else []
+                ),
             ],
             outputs=[Port(f"u{i}", 1) for i in range(N)]
             + [Port("theta", n)]
@@ -432,6 +487,7 @@ class JointFxRLSController(Block):
                 "n_reg": np.array([N], dtype=np.int64),
                 "n_q": np.array([nq], dtype=np.int64),
                 "prior": np.array([prior], dtype=np.int64),
+                "band_ridge": np.array([1 if self.watched and scaled else 0], dtype=np.int64),
             },
             state={
                 "theta": np.zeros(n),
@@ -441,6 +497,8 @@ class JointFxRLSController(Block):
                 "n_prior": np.zeros(1, dtype=np.int64),
                 "p_init": np.array([p0]),
                 "trace_cap": np.array([tmax]),
+                "band_e2": np.zeros(N),
+                "tmp_b": np.zeros(1),
                 "a_lines": np.zeros((N, m)),
                 "a_heads": np.zeros(N, dtype=np.int64),
                 "x_lines": np.zeros((N, m)),

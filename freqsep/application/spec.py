@@ -136,10 +136,12 @@ class ScheduleSpec:
     * ``joint_dwell``: samples of the optional joint phase (0: none, see below; with mode
       ``"tracking"`` and ``tracking = "joint"``, 0 means to the end of the run);
     * ``reference_taps``: taps of the joint phase's cross-correlation models G_i of R;
-    * ``p0_joint``: initial covariance of the joint FxRLS (times the identity); default: scaled
-      to the data, ``I / (joint_prior mean phi_j^2)`` measured over the first ``joint_prior``
-      samples of the joint phase, the taps held meanwhile (a prior worth that many samples of
-      data: a fixed p0 that suits one drive's signal scale gave a start transient on another);
+    * ``p0_joint``: initial covariance of the joint FxRLS (times the identity); default: fitted
+      to the data over the first ``joint_prior`` samples of the joint phase, the taps held
+      meanwhile, ``F = (C + ridge)^-1`` with ``C = sum phi phi^T`` (a prior worth that many
+      samples of data; the ridge and the bounds of F: see
+      :class:`~freqsep.blocks.JointFxRLSController`): a fixed p0 that suits one drive's signal
+      scale gave a start transient on another;
     * ``joint_prior``: samples of that measurement (with ``p0_joint`` unset);
     * ``lambda_joint``: forgetting factor of the joint FxRLS (default: region 0's ``lambda_q``);
     * ``listen``: samples at the start in which nothing adapts and nothing is excited: the

@@ -32,6 +32,7 @@ def test_the_builtin_run_tracks_jointly_to_the_end_of_the_run(builtin):
     assert joint.watched
     assert _driver(g, "joint", "command") == ("plant_watch", "command")
     assert _driver(g, "joint", "enable") == ("scheduler", "joint")
+    assert _driver(g, "joint", "bands") == ("e_bands", "out")  # its prior's band shares
     for i in range(len(builtin.regions)):
         ctrl = f"ctrl{i}"
         # the regions' supervisors watch every band until the joint phase, then stand aside

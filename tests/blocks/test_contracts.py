@@ -409,10 +409,12 @@ JOINT_CASES = {
             "enable": _JOINT_EN,
             "theta_init": 0.3 * _x((N, 6), 100),
             "command": _JOINT_COMMAND,
+            "bands": _x((N, 2), 105),
         },
         {"enable": _JOINT_EN_LATE},
-        # x and e act only once the prior's 20 samples are measured; a command at its changes
-        {"enable": 1, "x": None, "e": None, "command": None},
+        # x, e and bands act only once the prior's 20 samples are measured; a command at its
+        # changes
+        {"enable": 1, "x": None, "e": None, "command": None, "bands": None},
         N,
     ),
     "follower_watching": (

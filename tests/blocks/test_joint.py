@@ -274,6 +274,8 @@ def test_watched_joint_controller_follows_mute_reset_and_off():
     g = joint_graph(a_list, d, plants, n_q, enable, th0, watched=True)
     g.add("cmd", blocks.ArraySource(cmd))
     g.connect("cmd", "J.command")
+    g.add("bands", blocks.Constant([1.0, 1.0]))  # read only with a fitted prior
+    g.connect("bands", "J.bands")
     sim = g.compile()
     rec = sim.run(n)
     th, u0 = rec["p_theta"], rec["pu0"]
@@ -363,3 +365,37 @@ def test_joint_controller_fits_its_covariance_to_the_data_with_p0_none():
     # excite (it is worth M samples there, against about 39,000 of data in the others)
     assert np.mean(e[tail] ** 2) < 1.10 * np.mean(e_ls[tail] ** 2)
     assert np.mean(e[tail] ** 2) < 0.2 * np.mean(d[tail] ** 2)
+
+
+def test_watched_fitted_prior_weighs_each_band_by_its_share_and_bounds_the_diagonal():
+    """Watched, p0=None: the ridge of tap q (region b) is r C_qq / (N share_b), share_b the
+    band's share of the PES power measured over the prior's samples (input ``bands``): a band
+    holding little of the PES keeps its taps near the start; and no diagonal entry of F grows
+    past DIAG_GROWTH times its start (no wind-up of a weakly excited direction)."""
+    n, n_q, M = 30_000, 3, 500
+    a_list, d, plants = two_region_problem(n)
+    enable = np.r_[np.zeros(1000), np.ones(n - 1000)]
+    rng = np.random.default_rng(12)
+    bands = np.column_stack([rng.standard_normal(n), 0.01 * rng.standard_normal(n)])
+    g = joint_graph(
+        a_list, d, plants, n_q, enable, np.zeros(2 * n_q), p0=None, prior=M, watched=True
+    )
+    g.add("cmd", blocks.Constant(0.0))
+    g.connect("cmd", "J.command")
+    g.add("bands", blocks.ArraySource(bands))
+    g.connect("bands", "J.bands")
+    sim = g.compile()
+    sim.run(1000 + M)
+    xs = [signal.lfilter(b, [1.0], a) for a, b in zip(a_list, plants, strict=True)]
+    ks = np.arange(1000, 1000 + M)
+    Phi = np.column_stack([x[ks - j] for x in xs for j in range(n_q)])
+    C = Phi.T @ Phi
+    e2 = np.sum(bands[ks] ** 2, axis=0)
+    share = np.repeat(e2 / e2.sum(), n_q)
+    ridge = blocks.joint.PRIOR_RIDGE * np.diag(C) / (2 * share) + 1e-12 * np.trace(C)
+    F0 = np.linalg.inv(C + np.diag(ridge))
+    np.testing.assert_allclose(sim.state("J")["P"], F0, rtol=1e-8)
+    assert ridge[n_q] > 1e3 * ridge[0]  # the quiet band's taps held far more
+    sim.run(n - 1000 - M)
+    P = sim.state("J")["P"]
+    assert np.all(np.diag(P) <= blocks.joint.DIAG_GROWTH * np.diag(F0) * (1 + 1e-9))

@@ -17,8 +17,8 @@ def test_builtin_run_writes_metrics_and_figures(tmp_path):
     m = json.loads((out / "metrics.json").read_text())
     assert m["schedule"]["done_at"] > 0
     # measured (README, 2026-12-24; the robust default: the joint tracking, automatic
-    # excitation, supervisors): 4.76 dB total, 99.9 % of the 4.76 dB structure bound; regions
-    # 5.30 / 1.05 / 0.58 / 0.12 dB (the per-region tracking before it: 4.62 dB, 97.5 %;
+    # excitation, supervisors): 4.75 dB total, 99.8 % of the 4.76 dB structure bound; regions
+    # 5.29 / 1.07 / 0.56 / 0.16 dB (the per-region tracking before it: 4.62 dB, 97.5 %;
     # Algorithm 1 with the old fixed levels: 4.32 dB, 91 %, the MA regions -2.50 / -1.19 dB);
     # model error medians 0.31 / 0.28 / 0.10 / 0.33. One seed: tolerances of a few tenths of a
     # dB; no band may end worse than no control by > 0.5 dB.
