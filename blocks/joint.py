@@ -47,28 +47,27 @@ def _xcorr_output_scalar(k, p, s):
 
 
 @kernel
-def _xcorr_update(k, p, s, e, w, enable):
-    c, sww, line, head = s.c, s.sww, s.w_line, s.w_head
-    if enable > 0.5:
-        c[0] += e * w
-        for j in range(1, c.shape[0]):
-            c[j] += e * line[np.uint64(head[0] + j - 1)]
-        sww[0] += w * w
-        s.dirty[0] = 1
-    line_push(line, head, w)
-
-
-@kernel
-def _xcorr_update_level(k, p, s, e, w, enable, x):
-    # the excitation's level varies (an automatic one): s += x w = level(k) w(k)^2
+def _xcorr_step(s, e, w, ww, enable):
+    # c[j] += e(k) w(k - j), s += ww; the line of w kept either way
     c, line, head = s.c, s.w_line, s.w_head
     if enable > 0.5:
         c[0] += e * w
         for j in range(1, c.shape[0]):
             c[j] += e * line[np.uint64(head[0] + j - 1)]
-        s.sww[0] += x * w
+        s.sww[0] += ww
         s.dirty[0] = 1
     line_push(line, head, w)
+
+
+@kernel
+def _xcorr_update(k, p, s, e, w, enable):
+    _xcorr_step(s, e, w, w * w, enable)
+
+
+@kernel
+def _xcorr_update_level(k, p, s, e, w, enable, x):
+    # the excitation's level varies (an automatic one): s += x w = level(k) w(k)^2
+    _xcorr_step(s, e, w, x * w, enable)
 
 
 class CrossCorrelationIdentifier(Block):
@@ -202,9 +201,10 @@ def _joint_output(k, p, s, a, theta_init):
 
 
 PRIOR_RIDGE = 0.01
-"""The isotropic part of a fitted prior, as a share of the data's mean power per tap: small, so
-that it does not slow the taps that the data excites weakly but does (two regions sharing a
-peak on their boundary), while a tap the data does not excite at all is still bounded."""
+"""The ridge of a fitted prior, as a share of the regressor power: of the mean per tap
+(unwatched), or of the tap's own divided by N times its band's share of the PES (watched, see
+:class:`JointFxRLSController`). Small, so that it does not slow the taps that the data excites
+weakly but does (two regions sharing a peak on their boundary)."""
 DIAG_GROWTH = 10.0
 """A watched controller's fitted F: no diagonal entry grows past this many times its start."""
 TRACE_GROWTH = 1e3
@@ -249,6 +249,14 @@ def invert_spd(A, out):
     return True
 
 
+@kernel
+def _fill_identity(P, v):
+    """``P = v I``."""
+    for q in range(P.shape[0]):
+        for r in range(P.shape[1]):
+            P[q, r] = v if q == r else 0.0
+
+
 @kernel(inline=False)
 def _band_ridge(p, s, C, tr):
     """The watched controller's ridge: ``C_qq += r C_qq / (N share_b) + 1e-12 trace C`` for
@@ -282,11 +290,10 @@ def _bound_diagonal(s):
 @kernel
 def _measure_prior(p, s, phi):
     # the first `prior` samples of the phase: the taps held, C = sum phi phi^T measured; then
-    # F = (C + r (trace C / n) I)^-1 (r = PRIOR_RIDGE): a prior worth those samples of data,
-    # shaped like the data, and no looser than I n / (r trace C) where the data hardly excites
-    # the taps (a region without vibration in its band); the trace bound becomes
-    # TRACE_GROWTH trace F (an absolute bound does not suit every signal scale); a singular C
-    # falls back to I n / trace C
+    # F = (C + ridge)^-1 (PRIOR_RIDGE; per band when watched, _band_ridge): a prior worth those
+    # samples of data, shaped like the data; the trace bound becomes TRACE_GROWTH trace F (an
+    # absolute bound does not suit every signal scale); a singular C falls back to
+    # I n / trace C. Cxx then holds F's start, for a reset and the diagonal bound
     C = s.Cxx
     for q in range(phi.shape[0]):
         for r in range(phi.shape[0]):
@@ -305,15 +312,13 @@ def _measure_prior(p, s, phi):
         if tr > 0.0:
             s.p_init[0] = C.shape[0] / tr
         if not invert_spd(C, P):
-            for q in range(P.shape[0]):
-                for r in range(P.shape[1]):
-                    P[q, r] = s.p_init[0] if q == r else 0.0
+            _fill_identity(P, s.p_init[0])
         C = s.Cxx
         trace = 0.0
         for q in range(P.shape[0]):
             trace += P[q, q]
             for r in range(P.shape[1]):
-                C[q, r] = P[q, r]  # kept for a reset
+                C[q, r] = P[q, r]
         s.trace_cap[0] = TRACE_GROWTH * trace
 
 
@@ -372,14 +377,15 @@ def _joint_update_watch(k, p, s, a, x, e, enable, theta_init, command, bands):
             # before its phase the regions' own controllers are reset (theta_init)
             s.watch[0] = ACTIVE if c == 2 else OFF
             theta, P = s.theta, s.P
-            measured = s.n_prior[0] >= p.prior[0] > 0
             for q in range(theta.shape[0]):
                 theta[q] = 0.0
-                for r in range(theta.shape[0]):
-                    if measured:
-                        P[q, r] = s.Cxx[q, r]
-                    else:
-                        P[q, r] = s.p_init[0] if q == r else 0.0
+            if s.n_prior[0] >= p.prior[0] > 0:
+                F0 = s.Cxx
+                for q in range(P.shape[0]):
+                    for r in range(P.shape[1]):
+                        P[q, r] = F0[q, r]
+            else:
+                _fill_identity(P, s.p_init[0])
         else:
             s.watch[0] = ACTIVE
     on = enable if s.watch[0] == ACTIVE else 0.0
@@ -519,12 +525,17 @@ class JointFxRLSController(Block):
 
 
 @kernel
+def _take_taps(s, theta_joint):
+    theta = s.theta
+    tj = as_array(theta_joint, s.tmp)
+    for j in range(theta.shape[0]):
+        theta[j] = tj[j]
+
+
+@kernel
 def _follow_update(k, p, s, a, x, e, enable, excited, theta_joint):
     if not enable > 0.5:
-        theta = s.theta
-        tj = as_array(theta_joint, s.tmp)
-        for j in range(theta.shape[0]):
-            theta[j] = tj[j]
+        _take_taps(s, theta_joint)
     _ctrl_update(k, p, s, a, x, e, enable, excited)
 
 
@@ -532,18 +543,12 @@ def _follow_update(k, p, s, a, x, e, enable, excited, theta_joint):
 def _follow_update_bands(k, p, s, a, x, e, enable, excited, bands, command, theta_joint, joint):
     if joint > 0.5:
         # the joint controller drives the plant: its taps, and no supervision of them here
-        theta = s.theta
-        tj = as_array(theta_joint, s.tmp)
-        for j in range(theta.shape[0]):
-            theta[j] = tj[j]
+        _take_taps(s, theta_joint)
         line_push(s.a_line, s.a_head, a)
         line_push(s.x_line, s.x_head, x)
         return
     if not enable > 0.5:
-        theta = s.theta
-        tj = as_array(theta_joint, s.tmp)
-        for j in range(theta.shape[0]):
-            theta[j] = tj[j]
+        _take_taps(s, theta_joint)
     _ctrl_update_bands(k, p, s, a, x, e, enable, excited, bands, command)
 
 

@@ -349,10 +349,11 @@ def _wire_plant_watch(g: Graph, spec: FreqSepSpec) -> None:
             joint="joint" in ctrls,
         ),
     )
+    bands = "e_bands" if len(spec.regions) > 1 else "bank_e.out0"
     if "joint" in ctrls:
         g.connect("scheduler.joint", "plant_watch.joint")
-        g.connect("e_bands" if len(spec.regions) > 1 else "bank_e.out0", "joint.bands")
-    g.connect("e_bands" if len(spec.regions) > 1 else "bank_e.out0", "plant_watch.bands")
+        g.connect(bands, "joint.bands")
+    g.connect(bands, "plant_watch.bands")
     g.connect("scheduler.excited", "plant_watch.excited")
     for c in ctrls:
         g.connect("plant_watch", f"{c}.command")
