@@ -132,11 +132,25 @@ def _fxref_output(k, p, s, a, g, enable):
     if enable <= 0.5:
         return (0.0,)
     G = as_array(g, s.tmp)
-    line, head = s.a_line, s.a_head
-    acc = G[0] * a
-    for j in range(1, G.shape[0]):
-        acc += G[j] * line[np.uint64(head[0] + j - 1)]
-    return (acc,)
+    line, h = s.a_line, s.a_head[0] - 1  # line[h + j] = a(k - j), j >= 1
+    # four partial sums (taps j = 1 + 4 m + r): four independent chains of multiply-adds
+    # instead of one, which is the latency of a 128-tap sum divided by about four
+    T = G.shape[0]
+    acc0 = G[0] * a
+    acc1 = 0.0
+    acc2 = 0.0
+    acc3 = 0.0
+    j = 1
+    while j + 3 < T:
+        acc0 += G[j] * line[np.uint64(h + j)]
+        acc1 += G[j + 1] * line[np.uint64(h + j + 1)]
+        acc2 += G[j + 2] * line[np.uint64(h + j + 2)]
+        acc3 += G[j + 3] * line[np.uint64(h + j + 3)]
+        j += 4
+    while j < T:
+        acc0 += G[j] * line[np.uint64(h + j)]
+        j += 1
+    return ((acc0 + acc1) + (acc2 + acc3),)
 
 
 @kernel
@@ -313,6 +327,11 @@ def _measure_prior(p, s, phi):
             s.p_init[0] = C.shape[0] / tr
         if not invert_spd(C, P):
             _fill_identity(P, s.p_init[0])
+        for q in range(P.shape[0]):  # symmetric to the last bit, as rls_step needs
+            for r in range(q + 1, P.shape[1]):
+                v = 0.5 * (P[q, r] + P[r, q])
+                P[q, r] = v
+                P[r, q] = v
         C = s.Cxx
         trace = 0.0
         for q in range(P.shape[0]):

@@ -18,13 +18,18 @@ def rls_step(theta, P, phi, e, lam, trace_max, Pphi):
     only happens if P has lost positive definiteness or phi is not finite.
     """
     n = theta.shape[0]
+    # P is symmetric (every update below keeps it so, bit for bit), so P phi is accumulated
+    # column by column, P[j, i] phi_j in the order of j: the same sums as row by row, but with
+    # no reduction in the inner loop, which vectorizes; likewise the whole square is updated
+    for i in range(n):
+        Pphi[i] = 0.0
+    for j in range(n):
+        pj = phi[j]
+        for i in range(n):
+            Pphi[i] += P[j, i] * pj
     den = lam
     for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += P[i, j] * phi[j]
-        Pphi[i] = acc
-        den += phi[i] * acc
+        den += phi[i] * Pphi[i]
     if not den > _DEN_FLOOR:
         return -1.0
     g = e / den
@@ -32,12 +37,12 @@ def rls_step(theta, P, phi, e, lam, trace_max, Pphi):
         theta[i] += Pphi[i] * g
     inv = 1.0 / den
     il = 1.0 / lam
+    for i in range(n):
+        pi = Pphi[i]
+        for j in range(n):
+            P[i, j] = (P[i, j] - pi * Pphi[j] * inv) * il
     tr = 0.0
     for i in range(n):
-        for j in range(i, n):
-            v = (P[i, j] - Pphi[i] * Pphi[j] * inv) * il
-            P[i, j] = v
-            P[j, i] = v
         tr += P[i, i]
     if tr > trace_max:
         c = trace_max / tr
