@@ -23,9 +23,12 @@ from .supervision import (
     DEFAULT_MARGIN_DB,
     DEFAULT_MAX_STRIKES,
     DEFAULT_REOPEN,
+    DEFAULT_SPILL_MARGIN_DB,
     DEFAULT_WINDOW,
     adapting,
+    adapting_bands,
     supervise,
+    supervise_bands,
     supervisor_parts,
 )
 
@@ -218,8 +221,10 @@ class DelaylessRegionController(Block):
 
 
 @kernel
-def _delayless_rls_update(k, p, s, a, x, e, y, w, enable, excited):
-    theta, al, ah, xl, xh = s.theta, s.a_line, s.a_head, s.x_line, s.x_head
+def _delayless_rls_step(p, s, x, e, y, w, adapt, excited):
+    """The part's RLS step in its band basis (while ``adapt`` and no excitation); returns its
+    own contribution ``theta' phi_i``, for the supervisor."""
+    theta, xl, xh = s.theta, s.x_line, s.x_head
     V, c, z = p.basis, s.coef, s.z
     n, m = V.shape
     y_hat = theta[0] * x
@@ -230,7 +235,7 @@ def _delayless_rls_update(k, p, s, a, x, e, y, w, enable, excited):
         y_hat += theta[j] * xj
         y_all += w[j] * xj
         nrm += xj * xj
-    if adapting(s, enable) and excited < 0.5:
+    if adapt and excited < 0.5:
         s.count[0] += 1
         if s.count[0] >= p.every[0]:
             s.count[0] = 0
@@ -247,12 +252,31 @@ def _delayless_rls_update(k, p, s, a, x, e, y, w, enable, excited):
             # regression in c when R_hat_i = R): no delay between a tap change and its error
             rls_step(c, s.P, z, y - e - y_all, p.lam[0], s.cap[0], s.Pz)
             _taps_from_coefficients(theta, V, c)
+    return y_hat
+
+
+@kernel
+def _delayless_rls_update(k, p, s, a, x, e, y, w, enable, excited):
+    y_hat = _delayless_rls_step(p, s, x, e, y, w, adapting(s, enable), excited)
     events = s.sup_events[0]
     supervise(k, p, s, e, y_hat, excited)
     if s.sup_events[0] != events:
-        _follow_revert(theta, V, c, s.started)
-    line_push(al, ah, a)
-    line_push(xl, xh, x)
+        _follow_revert(s.theta, p.basis, s.coef, s.started)
+    line_push(s.a_line, s.a_head, a)
+    line_push(s.x_line, s.x_head, x)
+
+
+@kernel
+def _delayless_rls_update_bands(k, p, s, a, x, e, y, w, enable, excited, bands, command):
+    # the band watch, its probes and the PlantWatch's command (a mute holds the coefficients:
+    # the taps come back as V c; a strike, counted in sup_events, resets them with the taps)
+    y_hat = _delayless_rls_step(p, s, x, e, y, w, adapting_bands(s, enable), excited)
+    events = s.sup_events[0]
+    supervise_bands(k, p, s, e, y_hat, excited, bands, command)
+    if s.sup_events[0] != events:
+        _follow_revert(s.theta, p.basis, s.coef, s.started)
+    line_push(s.a_line, s.a_head, a)
+    line_push(s.x_line, s.x_head, x)
 
 
 @kernel(inline=False)
@@ -330,12 +354,21 @@ class DelaylessRegionFxRLS(Block):
     there (so ``p0`` has no units), and its trace is bounded by ``trace_max / p_x``.
     Supervised as the NLMS part (:mod:`freqsep.blocks.supervision`); after a revert
     the coefficients follow the reverted taps and the covariance starts again. The taps
-    hold while ``excited`` is 1.0, as the NLMS part's.
+    hold while ``excited`` is 1.0, as the NLMS part's. With ``supervisor_bands = N`` (the
+    regions' count) and ``supervisor_slot = i`` the supervisor also watches every band for the
+    part's spill and verifies a suspect window by a probe, as
+    :class:`~freqsep.blocks.FxRLSController`'s (with ``supervisor_recheck``, its rechecks),
+    and follows a
+    :class:`~freqsep.blocks.PlantWatch`'s ``command`` (1 mutes the part: its taps zero, its
+    coefficients held; 2 resets it: taps and coefficients zero, the covariance starts again;
+    3 switches it off).
 
     Ports: as :class:`DelaylessRegionController` (``a`` full band, ``x``, ``e``, ``enable``,
     ``excited``; outputs ``u``, ``theta`` = ``W^(i)(k-1)``), and, no feedthrough, ``y``
     (``y_i``; the builder adds ``bank_y{i}`` and ``yref{i}`` to compute it) and ``w``
-    (``W_act(k-1)``, width ``L``; the builder's ``w:{act}`` sums the parts' ``theta``).
+    (``W_act(k-1)``, width ``L``; the builder's ``w:{act}`` sums the parts' ``theta``);
+    with ``supervisor_bands = N`` also ``bands`` (width N: every region's subband PES) and
+    ``command``.
     """
 
     output_kernel = fir_on_line_output
@@ -357,6 +390,10 @@ class DelaylessRegionFxRLS(Block):
         supervisor_margin_db: float = DEFAULT_MARGIN_DB,
         supervisor_reopen: int = DEFAULT_REOPEN,
         supervisor_max_strikes: int = DEFAULT_MAX_STRIKES,
+        supervisor_bands: int = 0,
+        supervisor_slot: int = 0,
+        supervisor_spill_margin_db: float = DEFAULT_SPILL_MARGIN_DB,
+        supervisor_recheck: int = 0,
         fs=None,
     ) -> None:
         V = _orthonormal_basis(self, basis)
@@ -371,9 +408,19 @@ class DelaylessRegionFxRLS(Block):
             margin_db=supervisor_margin_db,
             reopen=supervisor_reopen,
             max_strikes=supervisor_max_strikes,
+            bands=supervisor_bands if supervisor_window else 0,
+            slot=supervisor_slot,
+            spill_margin_db=supervisor_spill_margin_db,
+            recheck=supervisor_recheck,
         )
         c = V.T @ _initial_taps(self, theta0, n)
         inputs, outputs = _part_ports(n, model_inputs=True)
+        if "sup_acc" in sup_state:
+            self.update_kernel = _delayless_rls_update_bands
+            inputs += [
+                Port("bands", sup_state["sup_acc"].size, feedthrough=False),
+                Port("command", 1, feedthrough=False),
+            ]
         super().__init__(
             inputs=inputs,
             outputs=outputs,

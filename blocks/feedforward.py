@@ -274,7 +274,8 @@ class FxRLSController(Block):
     algorithm verbatim). State ``sup_events`` counts the reverts, ``sup_log`` their samples.
     With ``supervisor_bands = N`` (the regions' count) and ``supervisor_slot = i`` it also
     watches every band's PES for its control's spill and verifies a suspect window by a probe
-    before it reverts (input ``bands``; see :mod:`freqsep.blocks.supervision`).
+    before it reverts (input ``bands``; see :mod:`freqsep.blocks.supervision`), and with
+    ``supervisor_recheck = R > 0`` it also probes after ``R`` good windows (a stale baseline).
 
     Ports: inputs ``a`` (a_i, feedthrough), ``x`` (x_i, no feedthrough), ``e`` (error, no
     feedthrough), ``enable`` (no feedthrough), ``excited`` (1.0 while an excitation is on: the
@@ -302,6 +303,7 @@ class FxRLSController(Block):
         supervisor_bands: int = 0,
         supervisor_slot: int = 0,
         supervisor_spill_margin_db: float = DEFAULT_SPILL_MARGIN_DB,
+        supervisor_recheck: int = 0,
         fs=None,
     ) -> None:
         self.n_q = whole(self, "n_q", n_q, 1)
@@ -316,6 +318,7 @@ class FxRLSController(Block):
             bands=supervisor_bands if supervisor_window else 0,
             slot=supervisor_slot,
             spill_margin_db=supervisor_spill_margin_db,
+            recheck=supervisor_recheck,
         )
         watch = "sup_acc" in sup_state
         if watch:

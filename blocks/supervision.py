@@ -63,7 +63,16 @@ vibration makes stale). A probe during which an excitation comes on is abandoned
 While a probe is pending or running the region does not adapt. Only a loop diverging within a
 window whose own estimated contribution is far larger than the PES it should cancel,
 ``sum y_hat^2 > K B m`` (:data:`OWN_EXCESS`), is reverted at once, without a probe. Probes are
-counted (``sup_probes``) and their start samples logged (``sup_probe_log``). A
+counted (``sup_probes``) and their start samples logged (``sup_probe_log``).
+
+**Rechecks** (``recheck = R > 0``, with the band watch). Every judgement above compares with a
+PES measured without the control, and a vibration whose level or frequency drifts makes that
+measurement stale: a falling level hides a control that has become harmful (its band is
+better than before, yet worse than without it now). So after ``R`` good full windows with its
+taps in use since its last probe the supervisor asks for a probe anyway; each probe that finds it
+innocent doubles that interval, up to :data:`RECHECK_GROWTH` ``R``, and a guilty one sets it
+back to ``R``. A probe costs the band its attenuation for a window, hence the growing
+interval. A
 :class:`~freqsep.blocks.PlantWatch` checks all regions' control together (input ``command``).
 """
 
@@ -102,6 +111,10 @@ SUSPECT_WINDOWS = 2
 probe is asked for: a narrow peak's band power varies by 0.3-0.5 dB from one window to the
 next, so one suspect window is often chance, and each probe costs a window without the
 region's control; a diverging loop (judged early) is probed at once."""
+RECHECK_GROWTH = 8
+"""With rechecks (``supervisor_recheck = R`` windows), the interval doubles after each probe
+that finds the control innocent, up to this many times ``R``, and falls back to ``R`` after
+a guilty one."""
 OWN_EXCESS = 4.0
 """A diverging window is blamed on the region without a probe when its own estimated
 contribution's power exceeds this many times the baseline PES (a controller that cancels its
@@ -133,10 +146,12 @@ def supervisor_parts(
     bands: int = 0,
     slot: int = 0,
     spill_margin_db: float = DEFAULT_SPILL_MARGIN_DB,
+    recheck: int = 0,
 ) -> tuple[dict, dict]:
     """The supervisor's ``(params, state)`` entries for a controller of ``n_q`` taps
     (``window = 0``: no supervision); ``bands > 0``: it watches that many bands (its own is
-    ``slot``) and verifies by probes (:func:`supervise_bands`)."""
+    ``slot``) and verifies by probes (:func:`supervise_bands`), and with ``recheck > 0`` also
+    probes after that many good windows in a row (see the module docstring)."""
     window = whole(owner, "supervisor_window", window, 0)
     params = {
         "sup_window": np.array([window], dtype=np.int64),
@@ -172,6 +187,8 @@ def supervisor_parts(
             )
         params["sup_slot"] = np.array([slot, bands], dtype=np.int64)
         params["sup_ratio_nb"] = np.array([spill])
+        recheck = whole(owner, "supervisor_recheck", recheck, 0)
+        params["sup_recheck"] = np.array([recheck, RECHECK_GROWTH * recheck], dtype=np.int64)
         state.update(
             {
                 "sup_y2": np.zeros(1),
@@ -184,6 +201,7 @@ def supervisor_parts(
                 "sup_probes": np.zeros(1, dtype=np.int64),
                 "sup_probe_log": np.full(LOG_SIZE, -1, dtype=np.int64),
                 "theta_hold": np.zeros(n_q),
+                "sup_since": np.array([0, recheck], dtype=np.int64),
             }
         )
     return params, state
@@ -394,6 +412,11 @@ def judge_bands(k, p, s):
         if odd or s.sup_suspect[0] == 0:  # an even window does not clear a spill suspicion
             s.sup_suspect[0] = 0
             _keep(s)
+        since = s.sup_since
+        if p.sup_recheck[0] > 0 and m == p.sup_window[0]:
+            since[0] += 1
+            if since[0] >= since[1]:  # the baseline may be stale: measure it again
+                s.sup_probe[0] = PENDING
         return
     if m < p.sup_window[0]:  # judged early: a loop diverging within the window
         if y2 > OWN_EXCESS * base * m:
@@ -502,12 +525,16 @@ def finish_probe(k, p, s):
         on, ref, s.sup_first, slot, spill_ratio, spill_ratio
     )
     _restore_taps(s)
+    since = s.sup_since
+    since[0] = 0
     if guilty:
         _strike(k, p, s, True)
+        since[1] = p.sup_recheck[0]
     else:
         theta = s.theta
         for j in range(theta.shape[0]):
             s.theta_good[j] = theta[j]
+        since[1] = min(2 * since[1], p.sup_recheck[1])
 
 
 @kernel

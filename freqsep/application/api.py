@@ -180,6 +180,12 @@ def run(
     from .experiment import run_experiment
 
     cfg = _config(config_or_spec, evaluation)
+    if cfg.algorithm != "freqsep":
+        raise SpecError(
+            f"algorithm = {cfg.algorithm!r}: run() runs FREQ_SEPA ('freqsep') only; run the "
+            f"other algorithms with freqsep.application.compare.compare(config, "
+            f"{cfg.algorithm!r}) or `freqsep run` / `freqsep compare`"
+        )
     spec = cfg.spec
     if signals is not None:
         vib = _scenario(signals, loop)

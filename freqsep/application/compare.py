@@ -86,6 +86,7 @@ from .delayless import DEFAULT_LAM as DELAYLESS_LAM
 from .delayless import DEFAULT_LEAK as DELAYLESS_LEAK
 from .delayless import DEFAULT_MU as DELAYLESS_MU
 from .delayless import DEFAULT_P0 as DELAYLESS_P0
+from .delayless import DEFAULT_RECHECK as DELAYLESS_RECHECK
 from .delayless import UPDATES as DELAYLESS_UPDATES
 from .experiment import scenario_stream
 
@@ -153,6 +154,8 @@ COMPARE_KEYS = {
     "delayless_leak": f"delayless NLMS: leak per unit step, >= 0 (default {DELAYLESS_LEAK})",
     "delayless_dwell": "delayless: samples of control before the next region's identification "
     f"(default {DELAYLESS_DWELL:,})",
+    "delayless_recheck": "delayless: good supervision windows after which a part's supervisor "
+    f"probes anyway, 0 for never (default {DELAYLESS_RECHECK})",
 }
 """Keys of a config's ``[compare]`` table (the full-band options are
 :func:`~freqsep.application.baselines.fullband_graph`'s keyword arguments)."""
@@ -164,6 +167,7 @@ _WHOLE = {
     "start": 0,
     "delayless_dwell": 1,
     "delayless_every": 1,
+    "delayless_recheck": 0,
 }
 _POSITIVE = {"p0", "trace_max", "delta", "delayless_p0"}
 _OPEN_TWO = {"mu", "delayless_mu"}

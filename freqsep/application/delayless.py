@@ -16,7 +16,9 @@ the control path. The schedule is the tracking one: the regions are identified o
 the other (``warmup`` samples each, with their excitation, as FREQ_SEPA does), each region's
 part starts adapting when its model is ready and keeps adapting (``dwell`` samples before the
 next region's identification starts), so the whole schedule takes ``n_regions (warmup +
-dwell)`` samples. Each part is supervised on its own band (:mod:`freqsep.blocks.supervision`).
+dwell)`` samples. Each part is supervised on its own band and watches the others for its
+spill, verified by probes (:mod:`freqsep.blocks.supervision`; the RLS parts), and a
+:class:`~freqsep.blocks.PlantWatch` judges all parts together by probes with all of them off.
 :func:`mapped_bound_db` is the structure's own least-squares bound.
 """
 
@@ -57,6 +59,11 @@ DEFAULT_LAM = 0.9999
 
 DEFAULT_P0 = 100.0
 """Initial covariance of a region part's RLS, in units of the inverse regressor power."""
+
+DEFAULT_RECHECK = 16
+"""Good supervision windows after which a region part's supervisor probes anyway (the
+baseline it judges by may be stale; :mod:`freqsep.blocks.supervision`, rechecks): the parts
+keep adapting through models that a drifting vibration can leave wrong."""
 
 DEFAULT_EVERY = 4
 """Samples between two RLS updates of a region part (the bands' decimation ratio)."""
@@ -118,6 +125,7 @@ def delayless_controller(
     every: int = DEFAULT_EVERY,
     floor_db: float | None = DEFAULT_BAND_FLOOR_DB,
     project_every: int = DEFAULT_PROJECT_EVERY,
+    recheck: int = DEFAULT_RECHECK,
 ):
     """Region ``i``'s part of the delayless controller (the ``"delayless"`` controller variant,
     :func:`~freqsep.application.builder.variant`, which resolves per-region lists): its band
@@ -130,8 +138,14 @@ def delayless_controller(
     if floor_db is not None:
         basis = band_basis(region_filters(spec)[0], i, r.n_q, floor_db=float(floor_db))
     if update == "rls":
+        # with several regions: the band watch and its probes, and the PlantWatch (the
+        # builder adds it for controllers that take its command), as FREQ_SEPA's controllers
+        n_reg = len(spec.regions)
+        watch = {}
+        if n_reg > 1:
+            watch = {"supervisor_bands": n_reg, "supervisor_slot": i, "supervisor_recheck": recheck}
         return blocks.DelaylessRegionFxRLS(
-            basis, lam=lam, p0=p0, every=every, **supervisor_options(spec)
+            basis, lam=lam, p0=p0, every=every, **supervisor_options(spec), **watch
         )
     return blocks.DelaylessRegionController(
         r.n_q,
@@ -158,16 +172,18 @@ def delayless_spec(
     lam: float | Sequence[float] = DEFAULT_LAM,
     p0: float = DEFAULT_P0,
     every: int = DEFAULT_EVERY,
+    recheck: int = DEFAULT_RECHECK,
 ) -> FreqSepSpec:
     """``spec`` (FREQ_SEPA) as the delayless controller: every region's controller a
-    ``taps``-tap part on the full-band accelerometer (:func:`delayless_controller`:
-    ``update = "rls"``, :class:`~freqsep.blocks.DelaylessRegionFxRLS` with ``lam``, ``p0``,
-    ``every``; ``"nlms"``, :class:`~freqsep.blocks.DelaylessRegionController` with ``mu``,
-    ``leak``, ``delta``, ``project_every``; ``floor_db`` sets the band bases; ``mu``,
-    ``leak`` and ``lam`` one number or one per region), and the tracking schedule with
-    ``dwell`` samples of control before the next region's identification (see the module
-    docstring). The identification (models, warm-up, excitation, listening phase) and the
-    supervisors are ``spec``'s."""
+        ``taps``-tap part on the full-band accelerometer (:func:`delayless_controller`:
+        ``update = "rls"``, :class:`~freqsep.blocks.DelaylessRegionFxRLS` with ``lam``, ``p0``,
+        ``every``; ``"nlms"``, :class:`~freqsep.blocks.DelaylessRegionController` with ``mu``,
+        ``leak``, ``delta``, ``project_every``; ``floor_db`` sets the band bases; ``mu``,
+        ``leak`` and ``lam`` one number or one per region; ``recheck`` the supervisors' rechecks,
+    :data:`DEFAULT_RECHECK`), and the tracking schedule with
+        ``dwell`` samples of control before the next region's identification (see the module
+        docstring). The identification (models, warm-up, excitation, listening phase) and the
+        supervisors are ``spec``'s."""
     regions = tuple(dataclasses.replace(r, n_q=int(taps), theta0_q=None) for r in spec.regions)
     schedule = dataclasses.replace(
         spec.schedule,
@@ -190,6 +206,7 @@ def delayless_spec(
         every=every,
         floor_db=floor_db,
         project_every=project_every,
+        recheck=recheck,
     )
     blocks = {**dict(spec.blocks), "controller": controller}
     return spec.with_(

@@ -4,6 +4,7 @@ excitation, split identifier, initial taps). The README's "Your own data" exampl
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import subprocess
 import sys
@@ -118,6 +119,9 @@ def test_run_signal_errors(record):
         freqsep.run(cfg, {**record, "fs": 40_000.0})
     with pytest.raises(SpecError, match="config_or_spec: must be"):
         freqsep.run(42)
+    # another algorithm is not run as FREQ_SEPA in silence
+    with pytest.raises(SpecError, match=r"algorithm = 'delayless': run\(\) runs FREQ_SEPA"):
+        freqsep.run(dataclasses.replace(cfg, algorithm="delayless"), record)
 
 
 def test_evaluate_any_pes_record(record):

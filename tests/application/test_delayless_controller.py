@@ -12,6 +12,7 @@ from freqsep.application.builder import frequency_separation, region_filters
 from freqsep.application.compare import compare
 from freqsep.application.config import default_config
 from freqsep.application.delayless import (
+    DEFAULT_RECHECK,
     _band_correlation,
     band_basis,
     delayless_spec,
@@ -71,6 +72,11 @@ def test_every_region_part_filters_the_fullband_accelerometer():
         assert _drivers(dl.graph, f"ctrl{i}", "y") == [(f"yref{i}", "x")]
         # ... and the sum of its actuator's parts
         assert _drivers(dl.graph, f"ctrl{i}", "w") == [(f"w:{act}", "out")]
+        # the band watch and the PlantWatch, as FREQ_SEPA's supervised controllers
+        assert _drivers(dl.graph, f"ctrl{i}", "bands") == [("e_bands", "out")]
+        assert _drivers(dl.graph, f"ctrl{i}", "command") == [("plant_watch", "command")]
+        assert list(ctrl.params["sup_slot"]) == [i, len(spec.regions)]
+        assert ctrl.params["sup_recheck"][0] == DEFAULT_RECHECK
     for c, act in enumerate(acts):
         mine = [i for i in range(len(spec.regions)) if ract[i] == c]
         assert sorted(_drivers(dl.graph, f"w:{act}", f"in{j}")[0] for j in range(len(mine))) == [

@@ -162,12 +162,15 @@ def test_rls_block_contract(check_contract):
     )
 
 
-def _rls_reference(V, a, x, e, y, w, enable, excited, lam, p0, every, trace_max):
-    """The docstring's equations, sample by sample (rls_step written out in NumPy)."""
+def _rls_reference(V, a, x, e, y, w, enable, excited, lam, p0, every, trace_max, restart=-1):
+    """The docstring's equations, sample by sample (rls_step written out in NumPy); at the end
+    of sample ``restart`` the coefficients go to zero and the covariance starts again."""
     L, m = V.shape
     c, P, cap = np.zeros(m), None, None
     u, taps, count = np.zeros(a.size), np.zeros((a.size, L)), 0
     for k in range(a.size):
+        if k == restart + 1:
+            c, P = np.zeros(m), None
         W = V @ c
         past = np.array([a[k - j] if k - j >= 0 else 0.0 for j in range(L)])
         u[k] = W @ past
@@ -233,3 +236,69 @@ def test_rls_arguments_are_checked_by_name():
         blocks.DelaylessRegionFxRLS(np.eye(3), lam=1.5)
     with pytest.raises(BlockError, match="'every'"):
         blocks.DelaylessRegionFxRLS(np.eye(3), every=0)
+
+
+def test_rls_watched_part_follows_the_plant_watch(run_block):
+    """A watched part (supervisor_bands = 2): a PlantWatch mute (command 1 over [1000, 1500))
+    outputs zero and holds the coefficients from the sample after the command (no
+    feedthrough), a reset (command 2 at 1500, the sample after the probe) zeroes taps and
+    coefficients and the covariance starts again. Against the documented equations with the
+    muted samples not adapting and a restart at 1500 (no window ends within the run)."""
+    n, L, m = 2600, 5, 3
+    V = _orthonormal(L, m, 6)
+    a, x, e, y = _x(n, 7), _x(n, 8), _x(n, 9), _x(n, 10)
+    w = np.random.default_rng(11).standard_normal((n, L))
+    bands = np.random.default_rng(12).standard_normal((n, 2))
+    enable, excited = np.ones(n), np.zeros(n)
+    command = np.zeros(n)
+    command[1000:1500] = blocks.plantwatch.MUTE
+    command[1500] = blocks.plantwatch.RESET
+    kw = {"lam": 0.97, "p0": 10.0, "every": 1, "trace_max": 50.0}
+    block = blocks.DelaylessRegionFxRLS(
+        V, supervisor_window=5_000, supervisor_bands=2, supervisor_slot=0, **kw
+    )
+    ins = {"a": a, "x": x, "e": e, "y": y, "w": w, "enable": enable, "excited": excited}
+    out = run_block(block, {**ins, "bands": bands, "command": command}, n)
+    held = enable.copy()
+    held[1001:1501] = 0.0
+    u, taps = _rls_reference(V, a, x, e, y, w, held, excited, 0.97, 10.0, 1, 50.0, restart=1500)
+    muted = np.zeros(n, dtype=bool)
+    muted[1001:1501] = True
+    assert np.all(out["u"][muted] == 0.0) and np.all(out["theta"][muted] == 0.0)
+    np.testing.assert_allclose(out["theta"][~muted], taps[~muted], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(out["u"][~muted], u[~muted], rtol=1e-9, atol=1e-9)
+    assert np.all(out["theta"][1501] == 0.0) and np.any(out["theta"][1600] != 0.0)
+
+
+def test_rls_watched_part_contract(check_contract):
+    """The block contract of a watched part, with windows short enough that the band watch
+    judges, probes and follows a mute and a reset within the run."""
+    n, w = 7_000, 1_200
+    rng = np.random.default_rng(3)
+    bands = rng.standard_normal((n, 2)) * np.r_[np.ones(2 * w), 3.0 * np.ones(n - 2 * w)][:, None]
+    command = np.zeros(n)
+    command[3 * w : 4 * w] = blocks.plantwatch.MUTE
+    command[4 * w] = blocks.plantwatch.RESET
+    check_contract(
+        lambda: blocks.DelaylessRegionFxRLS(
+            _orthonormal(4, 3, 0),
+            lam=0.99,
+            every=1,
+            supervisor_window=w,
+            supervisor_bands=2,
+            supervisor_slot=1,
+        ),
+        {
+            "a": rng.standard_normal(n),
+            "x": rng.standard_normal(n),
+            "e": bands[:, 1],
+            "y": rng.standard_normal(n),
+            "w": rng.standard_normal((n, 4)),
+            "enable": np.ones(n),
+            "excited": np.zeros(n),
+            "bands": bands,
+            "command": command,
+        },
+        n=n,
+        later_effect={"bands": None, "command": None, "excited": None, "enable": None},
+    )

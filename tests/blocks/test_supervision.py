@@ -160,10 +160,11 @@ def test_supervisor_parameters_are_checked():
 # -- the band watch and probes ---------------------------------------------------------------
 
 
-def _watch_loop(ctrl, a, d, d1, enable, spill, harm=None, command=None):
+def _watch_loop(ctrl, a, d, d1, enable, spill, harm=None, command=None, xref=None):
     """Region 0 of two bands: e = d + R W a is its own band; the other band's PES is
     e1 = d1 + spill * (R W a)(k-1) (its control leaking into band 1) + harm (something else
-    that makes band 1 worse). ``bands`` = [e, e1]."""
+    that makes band 1 worse). ``bands`` = [e, e1]. ``xref``: the filtered reference, if not R a
+    (the exact model)."""
     n = a.size
     g = graphs.Graph(fs=1.0)
     for name, x in (("a", a), ("d", d), ("d1", d1), ("en", enable), ("ex", np.zeros(n))):
@@ -171,13 +172,17 @@ def _watch_loop(ctrl, a, d, d1, enable, spill, harm=None, command=None):
     g.add("harm", blocks.ArraySource(np.zeros(n) if harm is None else harm))
     g.add("W", ctrl)
     g.add("R", blocks.FIR(PLANT))
-    g.add("Rx", blocks.FIR(PLANT))
     g.add("S", blocks.FIR([0.0, spill]))
     g.add("e", blocks.Sum("++"))
     g.add("e1", blocks.Sum("+++"))
     g.add("bands", blocks.Mux([1, 1]))
     g.connect("a", "W.a")
-    g.chain("a", "Rx", "W.x")
+    if xref is None:
+        g.add("Rx", blocks.FIR(PLANT))
+        g.chain("a", "Rx", "W.x")
+    else:
+        g.add("x", blocks.ArraySource(xref))
+        g.connect("x", "W.x")
     g.chain("W.u", "R", "e.in1")
     g.connect("d", "e.in0")
     g.chain("R", "S", "e1.in1")
@@ -281,3 +286,56 @@ def test_band_watch_parameters_are_checked():
     with pytest.raises(blocks.BlockError, match="supervisor_window"):
         blocks.FxRLSController(3, supervisor_window=500, supervisor_bands=2)
     assert blocks.FxRLSController(3, supervisor_window=0, supervisor_bands=2).input("bands") is None
+
+
+def test_rechecks_find_a_control_that_a_stale_baseline_hides():
+    """The taps converge, then the model goes blind (x = 0 from 8 W: the model's estimate of the
+    control's effect is zero, so E = D) and at 12 W the vibration changes: the accelerometer's
+    level falls by 6 dB and the PES's vibration is a weak one the taps cannot cancel (-14 dB).
+    The frozen control now adds a quarter of the old vibration's power to the PES: worse than
+    no control, yet better than the baseline measured before the control (the old vibration),
+    so no window is harmful or spilling. With supervisor_recheck = 2 the
+    supervisor probes after 2, 4, 8, 16 good windows anyway; the probe after 12 W finds the
+    control guilty and zeroes it: the PES ends within 0.5 dB of the new vibration."""
+    n, blind, change = 60 * W, 8 * W, 12 * W
+    rng = np.random.default_rng(11)
+    a, d = _signals(n, seed=6)
+    weak = 0.2 * np.sqrt(_power(d)) * rng.standard_normal(n)
+    d[change:] = weak[change:]
+    a[change:] *= 0.5
+    x = signal.lfilter(PLANT, [1.0], a)
+    x[blind:] = 0.0
+    enable = np.r_[np.zeros(W), np.ones(n - W)]
+    d1 = 0.3 * rng.standard_normal(n)
+    e, _, _, st = _watch_loop(_watching(), a, d, d1, enable, spill=0.0, xref=x)
+    assert st["sup_events"][0] == 0 and st["sup_probes"][0] == 0
+    assert _power(e[-10 * W :]) > 4.0 * _power(weak[-10 * W :])  # hidden: 6 dB worse
+    e, _, th, st = _watch_loop(_watching(supervisor_recheck=2), a, d, d1, enable, 0.0, xref=x)
+    probes = st["sup_probe_log"][st["sup_probe_log"] >= 0]
+    assert np.all((probes // W) % 4 == 0)  # its slot
+    before = probes[probes < change]
+    assert before.size >= 1  # innocent (the first strike comes after the change)
+    log = st["sup_log"][st["sup_log"] >= 0]
+    assert log.size >= 1 and log[0] > change and log[0] in probes + W - 1  # a probe's verdict
+    assert _power(e[-10 * W :]) <= 1.12 * _power(weak[-10 * W :])
+    np.testing.assert_array_equal(th[-1], 0.0)
+
+
+def test_recheck_intervals_double_up_to_their_bound():
+    """A control that keeps helping: with supervisor_recheck = 1 every probe finds it innocent,
+    so the good windows between a probe's end and the next request double, 1, 2, 4, 8, then
+    stay at 8 (RECHECK_GROWTH); a probe starts at its slot's next window (every 4 W here)."""
+    n = 120 * W
+    rng = np.random.default_rng(12)
+    a, d = _signals(n, seed=7)
+    enable = np.r_[np.zeros(W), np.ones(n - W)]
+    e, _, th, st = _watch_loop(
+        _watching(supervisor_recheck=1), a, d, 0.3 * rng.standard_normal(n), enable, 0.0
+    )
+    assert blocks.supervision.RECHECK_GROWTH == 8
+    probes = st["sup_probe_log"][st["sup_probe_log"] >= 0] // W
+    assert st["sup_events"][0] == 0 and probes.size >= 6
+    gaps = np.diff(probes) - 1  # windows from one probe's end to the next one's start
+    wanted = np.minimum(2 ** np.arange(1, gaps.size + 1), 8)  # requests after 2, 4, 8, 8 ...
+    assert np.all(gaps >= wanted) and np.all(gaps < wanted + 4)  # + the wait for the slot
+    np.testing.assert_allclose(th[-1], TARGET, atol=0.1)
