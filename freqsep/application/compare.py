@@ -87,6 +87,7 @@ from .delayless import DEFAULT_LEAK as DELAYLESS_LEAK
 from .delayless import DEFAULT_MU as DELAYLESS_MU
 from .delayless import DEFAULT_P0 as DELAYLESS_P0
 from .delayless import DEFAULT_RECHECK as DELAYLESS_RECHECK
+from .delayless import DEFAULT_WATCH as DELAYLESS_WATCH
 from .delayless import UPDATES as DELAYLESS_UPDATES
 from .experiment import scenario_stream
 
@@ -154,8 +155,10 @@ COMPARE_KEYS = {
     "delayless_leak": f"delayless NLMS: leak per unit step, >= 0 (default {DELAYLESS_LEAK})",
     "delayless_dwell": "delayless: samples of control before the next region's identification "
     f"(default {DELAYLESS_DWELL:,})",
-    "delayless_recheck": "delayless: good supervision windows after which a part's supervisor "
-    f"probes anyway, 0 for never (default {DELAYLESS_RECHECK})",
+    "delayless_watch": "delayless: the parts take FREQ_SEPA's band watch, probes and PlantWatch "
+    f"(default {str(DELAYLESS_WATCH).lower()})",
+    "delayless_recheck": "delayless, with the watch: good supervision windows after which a "
+    f"part's supervisor probes anyway, 0 for never (default {DELAYLESS_RECHECK})",
 }
 """Keys of a config's ``[compare]`` table (the full-band options are
 :func:`~freqsep.application.baselines.fullband_graph`'s keyword arguments)."""
@@ -175,7 +178,7 @@ _DELAYLESS_KEYS = {
     k: k.removeprefix("delayless_") for k in COMPARE_KEYS if k.startswith("delayless_")
 }
 _PER_ACTUATOR = {"model_mu": "step", "excitation": "level"}
-_FLAGS = {"modified", "clean_error"}
+_FLAGS = {"modified", "clean_error", "delayless_watch"}
 
 
 class CompareError(ConfigError):

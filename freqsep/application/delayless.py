@@ -16,8 +16,9 @@ the control path. The schedule is the tracking one: the regions are identified o
 the other (``warmup`` samples each, with their excitation, as FREQ_SEPA does), each region's
 part starts adapting when its model is ready and keeps adapting (``dwell`` samples before the
 next region's identification starts), so the whole schedule takes ``n_regions (warmup +
-dwell)`` samples. Each part is supervised on its own band and watches the others for its
-spill, verified by probes (:mod:`freqsep.blocks.supervision`; the RLS parts), and a
+dwell)`` samples. Each part is supervised on its own band (:mod:`freqsep.blocks.supervision`);
+with ``watch`` (the RLS parts, :data:`DEFAULT_WATCH`) it also watches the other bands for its
+spill, verified by probes, probes again after ``recheck`` good windows, and a
 :class:`~freqsep.blocks.PlantWatch` judges all parts together by probes with all of them off.
 :func:`mapped_bound_db` is the structure's own least-squares bound.
 """
@@ -60,10 +61,16 @@ DEFAULT_LAM = 0.9999
 DEFAULT_P0 = 100.0
 """Initial covariance of a region part's RLS, in units of the inverse regressor power."""
 
+DEFAULT_WATCH = False
+"""Whether the region parts take FREQ_SEPA's band watch, probes, rechecks and PlantWatch. Off
+by default: on the compare study's cases it cost 0.1-7 dB (a part switched off for its spill
+into a band holding 1-5 % of the PES, resets that re-adapted worse) while it made the drifting
+peak safe (see the README, "The delayless subband controller")."""
+
 DEFAULT_RECHECK = 16
-"""Good supervision windows after which a region part's supervisor probes anyway (the
-baseline it judges by may be stale; :mod:`freqsep.blocks.supervision`, rechecks): the parts
-keep adapting through models that a drifting vibration can leave wrong."""
+"""With ``watch``: good supervision windows after which a region part's supervisor probes
+anyway (the baseline it judges by may be stale; :mod:`freqsep.blocks.supervision`, rechecks):
+the parts keep adapting through models that a drifting vibration can leave wrong."""
 
 DEFAULT_EVERY = 4
 """Samples between two RLS updates of a region part (the bands' decimation ratio)."""
@@ -125,6 +132,7 @@ def delayless_controller(
     every: int = DEFAULT_EVERY,
     floor_db: float | None = DEFAULT_BAND_FLOOR_DB,
     project_every: int = DEFAULT_PROJECT_EVERY,
+    watch: bool = DEFAULT_WATCH,
     recheck: int = DEFAULT_RECHECK,
 ):
     """Region ``i``'s part of the delayless controller (the ``"delayless"`` controller variant,
@@ -138,14 +146,14 @@ def delayless_controller(
     if floor_db is not None:
         basis = band_basis(region_filters(spec)[0], i, r.n_q, floor_db=float(floor_db))
     if update == "rls":
-        # with several regions: the band watch and its probes, and the PlantWatch (the
-        # builder adds it for controllers that take its command), as FREQ_SEPA's controllers
+        # with watch and several regions: the band watch, its probes and rechecks, and the
+        # PlantWatch (the builder adds it for controllers that take its command)
         n_reg = len(spec.regions)
-        watch = {}
-        if n_reg > 1:
-            watch = {"supervisor_bands": n_reg, "supervisor_slot": i, "supervisor_recheck": recheck}
+        kw = {}
+        if watch and n_reg > 1:
+            kw = {"supervisor_bands": n_reg, "supervisor_slot": i, "supervisor_recheck": recheck}
         return blocks.DelaylessRegionFxRLS(
-            basis, lam=lam, p0=p0, every=every, **supervisor_options(spec), **watch
+            basis, lam=lam, p0=p0, every=every, **supervisor_options(spec), **kw
         )
     return blocks.DelaylessRegionController(
         r.n_q,
@@ -172,18 +180,19 @@ def delayless_spec(
     lam: float | Sequence[float] = DEFAULT_LAM,
     p0: float = DEFAULT_P0,
     every: int = DEFAULT_EVERY,
+    watch: bool = DEFAULT_WATCH,
     recheck: int = DEFAULT_RECHECK,
 ) -> FreqSepSpec:
     """``spec`` (FREQ_SEPA) as the delayless controller: every region's controller a
-        ``taps``-tap part on the full-band accelerometer (:func:`delayless_controller`:
-        ``update = "rls"``, :class:`~freqsep.blocks.DelaylessRegionFxRLS` with ``lam``, ``p0``,
-        ``every``; ``"nlms"``, :class:`~freqsep.blocks.DelaylessRegionController` with ``mu``,
-        ``leak``, ``delta``, ``project_every``; ``floor_db`` sets the band bases; ``mu``,
-        ``leak`` and ``lam`` one number or one per region; ``recheck`` the supervisors' rechecks,
-    :data:`DEFAULT_RECHECK`), and the tracking schedule with
-        ``dwell`` samples of control before the next region's identification (see the module
-        docstring). The identification (models, warm-up, excitation, listening phase) and the
-        supervisors are ``spec``'s."""
+    ``taps``-tap part on the full-band accelerometer (:func:`delayless_controller`:
+    ``update = "rls"``, :class:`~freqsep.blocks.DelaylessRegionFxRLS` with ``lam``, ``p0``,
+    ``every``; ``"nlms"``, :class:`~freqsep.blocks.DelaylessRegionController` with ``mu``,
+    ``leak``, ``delta``, ``project_every``; ``floor_db`` sets the band bases; ``mu``,
+    ``leak`` and ``lam`` one number or one per region; ``watch`` and ``recheck``: the band
+    watch, :data:`DEFAULT_WATCH` and :data:`DEFAULT_RECHECK`), and the tracking schedule with
+    ``dwell`` samples of control before the next region's identification (see the module
+    docstring). The identification (models, warm-up, excitation, listening phase) and the
+    supervisors are ``spec``'s."""
     regions = tuple(dataclasses.replace(r, n_q=int(taps), theta0_q=None) for r in spec.regions)
     schedule = dataclasses.replace(
         spec.schedule,
@@ -206,6 +215,7 @@ def delayless_spec(
         every=every,
         floor_db=floor_db,
         project_every=project_every,
+        watch=watch,
         recheck=recheck,
     )
     blocks = {**dict(spec.blocks), "controller": controller}

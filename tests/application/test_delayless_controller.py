@@ -52,6 +52,7 @@ def test_spec_keeps_the_identification_and_takes_the_tracking_schedule():
 def test_every_region_part_filters_the_fullband_accelerometer():
     spec = default_config().spec
     dl = frequency_separation(delayless_spec(spec, taps=16))
+    watched = frequency_separation(delayless_spec(spec, taps=16, watch=True))
     plain = frequency_separation(spec)
     acts = spec.actuator_names
     ract = spec.region_actuator_index()
@@ -72,11 +73,14 @@ def test_every_region_part_filters_the_fullband_accelerometer():
         assert _drivers(dl.graph, f"ctrl{i}", "y") == [(f"yref{i}", "x")]
         # ... and the sum of its actuator's parts
         assert _drivers(dl.graph, f"ctrl{i}", "w") == [(f"w:{act}", "out")]
-        # the band watch and the PlantWatch, as FREQ_SEPA's supervised controllers
-        assert _drivers(dl.graph, f"ctrl{i}", "bands") == [("e_bands", "out")]
-        assert _drivers(dl.graph, f"ctrl{i}", "command") == [("plant_watch", "command")]
-        assert list(ctrl.params["sup_slot"]) == [i, len(spec.regions)]
-        assert ctrl.params["sup_recheck"][0] == DEFAULT_RECHECK
+        # by default no band watch; with watch = True the band watch, its rechecks and the
+        # PlantWatch, as FREQ_SEPA's supervised controllers
+        assert ctrl.input("bands") is None and "plant_watch" not in dl.graph.blocks
+        assert _drivers(watched.graph, f"ctrl{i}", "bands") == [("e_bands", "out")]
+        assert _drivers(watched.graph, f"ctrl{i}", "command") == [("plant_watch", "command")]
+        wc = watched.graph.blocks[f"ctrl{i}"]
+        assert list(wc.params["sup_slot"]) == [i, len(spec.regions)]
+        assert wc.params["sup_recheck"][0] == DEFAULT_RECHECK
     for c, act in enumerate(acts):
         mine = [i for i in range(len(spec.regions)) if ract[i] == c]
         assert sorted(_drivers(dl.graph, f"w:{act}", f"in{j}")[0] for j in range(len(mine))) == [
