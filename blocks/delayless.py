@@ -27,6 +27,7 @@ from .supervision import (
     DEFAULT_WINDOW,
     adapting,
     adapting_bands,
+    in_own_schedule,
     supervise,
     supervise_bands,
     supervisor_parts,
@@ -267,12 +268,12 @@ def _delayless_rls_update(k, p, s, a, x, e, y, w, enable, excited):
 
 
 @kernel
-def _delayless_rls_update_bands(k, p, s, a, x, e, y, w, enable, excited, bands, command):
+def _delayless_rls_update_bands(k, p, s, a, x, e, y, w, enable, excited, bands, command, region):
     # the band watch, its probes and the PlantWatch's command (a mute holds the coefficients:
     # the taps come back as V c; a strike, counted in sup_events, resets them with the taps)
     y_hat = _delayless_rls_step(p, s, x, e, y, w, adapting_bands(s, enable), excited)
     events = s.sup_events[0]
-    supervise_bands(k, p, s, e, y_hat, excited, bands, command)
+    supervise_bands(k, p, s, e, y_hat, excited, bands, command, in_own_schedule(p, region))
     if s.sup_events[0] != events:
         _follow_revert(s.theta, p.basis, s.coef, s.started)
     line_push(s.a_line, s.a_head, a)
@@ -367,8 +368,8 @@ class DelaylessRegionFxRLS(Block):
     ``excited``; outputs ``u``, ``theta`` = ``W^(i)(k-1)``), and, no feedthrough, ``y``
     (``y_i``; the builder adds ``bank_y{i}`` and ``yref{i}`` to compute it) and ``w``
     (``W_act(k-1)``, width ``L``; the builder's ``w:{act}`` sums the parts' ``theta``);
-    with ``supervisor_bands = N`` also ``bands`` (width N: every region's subband PES) and
-    ``command``.
+    with ``supervisor_bands = N`` also ``bands`` (width N: every region's subband PES),
+    ``command`` and ``region`` (as :class:`~freqsep.blocks.FxRLSController`'s).
     """
 
     output_kernel = fir_on_line_output
@@ -420,6 +421,7 @@ class DelaylessRegionFxRLS(Block):
             inputs += [
                 Port("bands", sup_state["sup_acc"].size, feedthrough=False),
                 Port("command", 1, feedthrough=False),
+                Port("region", 1, feedthrough=False),
             ]
         super().__init__(
             inputs=inputs,

@@ -17,6 +17,7 @@ from .supervision import (
     adapting,
     adapting_bands,
     contribution,
+    in_own_schedule,
     supervise,
     supervise_bands,
     supervisor_parts,
@@ -237,12 +238,12 @@ def _ctrl_update(k, p, s, a, x, e, enable, excited):
 
 
 @kernel
-def _ctrl_update_bands(k, p, s, a, x, e, enable, excited, bands, command):
+def _ctrl_update_bands(k, p, s, a, x, e, enable, excited, bands, command, region):
     # _ctrl_update with the supervisor's band watch and probes (only made when it supervises)
     y_hat = contribution(s.theta, x, s.x_line, s.x_head, s.delay[0])
     if adapting_bands(s, enable):
         _ctrl_step(p, s, x, e)
-    supervise_bands(k, p, s, e, y_hat, excited, bands, command)
+    supervise_bands(k, p, s, e, y_hat, excited, bands, command, in_own_schedule(p, region))
     line_push(s.a_line, s.a_head, a)
     line_push(s.x_line, s.x_head, x)
 
@@ -280,9 +281,11 @@ class FxRLSController(Block):
     Ports: inputs ``a`` (a_i, feedthrough), ``x`` (x_i, no feedthrough), ``e`` (error, no
     feedthrough), ``enable`` (no feedthrough), ``excited`` (1.0 while an excitation is on: the
     supervisor does not judge such windows; no feedthrough), and with ``supervisor_bands = N``
-    ``bands`` (width N: every region's subband PES, no feedthrough) and ``command`` (a
-    :class:`~freqsep.blocks.PlantWatch`'s: 1 mutes the taps, 2 resets them; no feedthrough);
-    outputs ``u`` (u_Qi) and ``theta`` (theta_Q(k-1)).
+    ``bands`` (width N: every region's subband PES, no feedthrough), ``command`` (a
+    :class:`~freqsep.blocks.PlantWatch`'s: 1 mutes the taps, 2 resets them; no feedthrough)
+    and ``region`` (the scheduler's active region, N when done: while it is this region's own
+    no window is suspect; no feedthrough); outputs ``u`` (u_Qi) and ``theta``
+    (theta_Q(k-1)).
     """
 
     output_kernel = _ctrl_output
@@ -339,6 +342,7 @@ class FxRLSController(Block):
                     [
                         Port("bands", sup_state["sup_acc"].size, feedthrough=False),
                         Port("command", 1, feedthrough=False),
+                        Port("region", 1, feedthrough=False),
                     ]
                     if watch
                     else []

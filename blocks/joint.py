@@ -559,7 +559,9 @@ def _follow_update(k, p, s, a, x, e, enable, excited, theta_joint):
 
 
 @kernel
-def _follow_update_bands(k, p, s, a, x, e, enable, excited, bands, command, theta_joint, joint):
+def _follow_update_bands(
+    k, p, s, a, x, e, enable, excited, bands, command, region, theta_joint, joint
+):
     if joint > 0.5:
         # the joint controller drives the plant: its taps, and no supervision of them here
         _take_taps(s, theta_joint)
@@ -568,7 +570,7 @@ def _follow_update_bands(k, p, s, a, x, e, enable, excited, bands, command, thet
         return
     if not enable > 0.5:
         _take_taps(s, theta_joint)
-    _ctrl_update_bands(k, p, s, a, x, e, enable, excited, bands, command)
+    _ctrl_update_bands(k, p, s, a, x, e, enable, excited, bands, command, region)
 
 
 class FxRLSFollower(FxRLSController):

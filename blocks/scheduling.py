@@ -115,7 +115,10 @@ def _check_phase(k, p, s, thetas, t):
         converged = t >= p.min_dwell[0]
         for i in range(lo, hi):
             num, nrm = _relative_change(thetas[i], s.snapshot[i], s.tmp)
-            if not (num <= tol * tol * nrm and nrm > 0.0):
+            # a theta at zero now and at the previous check: a controller that does not adapt
+            # (switched off, or withheld by its identification check) has nothing to wait for
+            still_zero = num == 0.0 and nrm == 0.0
+            if not ((num <= tol * tol * nrm and nrm > 0.0) or still_zero):
                 converged = False
         if converged:
             done = True
@@ -171,7 +174,9 @@ class RegionScheduler(Block):
     ``excite_during_control``). Every ``check_every`` samples of phase 1 the relative change
     ``||theta_Q(k) - theta_Q(k - check_every)|| / ||theta_Q(k)||`` of the controller (as seen on its
     ``theta`` output) is compared with ``tol``; the region has converged when it is at most ``tol``
-    (and theta is not zero) and at least ``min_dwell`` samples of phase 1 have passed (the first
+    (theta not zero; a theta that is zero at this check and was at the previous one, a
+    controller that does not adapt, counts as converged) and at least ``min_dwell`` samples of
+    phase 1 have passed (the first
     check at or after ``min_dwell``: ``min_dwell`` need not be a multiple of ``check_every``), and
     is stopped anyway after ``max_dwell``. Then R_hat_r and W_r freeze (the controller keeps
     running) and region r + 1 begins; after the last region nothing adapts and the excitation is

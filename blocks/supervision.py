@@ -47,7 +47,15 @@ together are worse, ``sum A / m > r_nb sum R``, or a band ``b != i`` that held a
 window, so the total gets the spill margin, not the own band's); it is *suspect* if it is
 harmful as above or spilling. Probes run in even windows only (below), and a window in which
 another region probes has that region's band worse, so only odd windows (``floor(k / window)``
-odd) are judged for spill. A suspect window is not punished at once: after
+odd) are judged for spill. A window in which the region itself was in its schedule
+(identifying or adapting: the scheduler's ``region`` input is its own index) is not suspect:
+its taps are still converging, which the scheduler's convergence test judges (holding them for
+a probe would stop them, and the test would freeze them early). Only a loop diverging within
+such a window that its own contribution explains (below) is reverted, and a probe asked for
+before is withdrawn. Windows in which other regions identify or adapt are judged as any other:
+a frozen region whose taps a drifting vibration made harmful is reverted while the next one
+adapts.
+A suspect window is not punished at once: after
 :data:`SUSPECT_WINDOWS` suspect windows in a row (or one judged early) it is verified by a
 *probe*, an experiment. The region holds its taps, and at the start of the next window in its
 slot (``floor(k / window) mod 2N = 2i``: probes of different regions never overlap, so each
@@ -202,6 +210,7 @@ def supervisor_parts(
                 "sup_probe_log": np.full(LOG_SIZE, -1, dtype=np.int64),
                 "theta_hold": np.zeros(n_q),
                 "sup_since": np.array([0, recheck], dtype=np.int64),
+                "sup_busy": np.zeros(1, dtype=np.int64),
             }
         )
     return params, state
@@ -263,6 +272,7 @@ def _restart(s):
 def _restart_bands(s):
     _restart(s)
     s.sup_y2[0] = 0.0
+    s.sup_busy[0] = 0
     acc = s.sup_acc
     for b in range(acc.shape[0]):
         acc[b] = 0.0
@@ -356,12 +366,27 @@ def _new_reference(s, power):
 
 
 @kernel
-def supervise_bands(k, p, s, e, y_hat, excited, bands, command):
+def in_own_schedule(p, region):
+    """Whether this controller's region is in its schedule (identifying or adapting: the
+    scheduler's input ``region``, N once the schedule is done, is this controller's slot)."""
+    r = int(region + 0.5)
+    return r == p.sup_slot[0]
+
+
+@kernel
+def supervise_bands(k, p, s, e, y_hat, excited, bands, command, busy):
     """:func:`supervise`, watching every band's PES ``bands`` and verifying a suspect window by
     a probe (see the module docstring); ``command`` from a
-    :class:`~freqsep.blocks.PlantWatch` mutes the taps (1) or resets them (2)."""
+    :class:`~freqsep.blocks.PlantWatch` mutes the taps (1) or resets them (2); ``busy``:
+    this region is in its schedule this sample (:func:`in_own_schedule`)."""
     if p.sup_window[0] == 0:
         return
+    if busy:
+        s.sup_busy[0] = 1
+        if s.sup_probe[0] == PENDING:
+            # asked for before the region's own schedule began: withdrawn, as a suspicion
+            # raised then would not be (the taps are no longer held)
+            s.sup_probe[0] = IDLE
     c = int(command + 0.5)
     if c == 1 or s.sup_probe[0] == MUTED:
         if follow_command(k, p, s, c):
@@ -390,6 +415,7 @@ def judge_bands(k, p, s):
     e2, d2, m, y2 = s.sup_e2[0], s.sup_d2[0], s.sup_n[0], s.sup_y2[0]
     dirty, moved = s.sup_dirty[0], s.sup_moved[0]
     acc, on, ref = s.sup_acc, s.sup_on, s.sup_ref
+    busy = s.sup_busy[0] == 1
     for b in range(acc.shape[0]):
         on[b] = acc[b] / m
     _restart_bands(s)
@@ -408,6 +434,10 @@ def judge_bands(k, p, s):
     odd = (k // p.sup_window[0]) % 2 == 1
     spill_ratio = p.sup_ratio_nb[0]
     spill = odd and band_excess(on, ref, s.sup_first, p.sup_slot[0], spill_ratio, spill_ratio)
+    if busy and m == p.sup_window[0]:
+        # the region identified or adapted in this window: the scheduler judges its convergence
+        harmful = False
+        spill = False
     if not (harmful or spill):
         if odd or s.sup_suspect[0] == 0:  # an even window does not clear a spill suspicion
             s.sup_suspect[0] = 0
@@ -421,7 +451,7 @@ def judge_bands(k, p, s):
     if m < p.sup_window[0]:  # judged early: a loop diverging within the window
         if y2 > OWN_EXCESS * base * m:
             _strike(k, p, s, False)
-        else:
+        elif not busy:  # in its schedule, only a divergence its own contribution explains
             s.sup_probe[0] = PENDING
         return
     s.sup_suspect[0] += 1

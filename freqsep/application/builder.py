@@ -318,6 +318,8 @@ def _add_region(
         g.connect("scheduler.excited", f"{ctn}.excited")
     if ctrl.input("bands") is not None:
         g.connect("e_bands", f"{ctn}.bands")
+    if ctrl.input("region") is not None:
+        g.connect("scheduler.region", f"{ctn}.region")
     if ctrl.input("y") is not None:
         # the model's estimate of the actuator's contribution to e_i: R_hat_i H_i u_act
         g.add(f"bank_y{i}", blocks.FIRBank(h[None, :]))

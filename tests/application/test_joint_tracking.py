@@ -39,6 +39,8 @@ def test_the_builtin_run_tracks_jointly_to_the_end_of_the_run(builtin):
         assert g.blocks[ctrl].input("bands") is not None
         assert _driver(g, ctrl, "joint") == ("scheduler", "joint")
         assert _driver(g, ctrl, "command") == ("plant_watch", "command")
+        # no suspicion while another region is in its schedule: the scheduler's active region
+        assert _driver(g, ctrl, "region") == ("scheduler", "region")
         # the automatic level varies: the cross-correlation model reads the excitation itself
         src, _ = _driver(g, f"xcorr{i}", "x")
         assert src.startswith("exc:")

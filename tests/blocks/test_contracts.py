@@ -429,11 +429,13 @@ JOINT_CASES = {
             "excited": np.zeros(N),
             "bands": _x((N, 2), 103),
             "command": np.zeros(N),
+            "region": np.where(np.arange(N) < 100, 0.0, 2.0),
             "theta_joint": _x((N, 3), 104),
             "joint": (np.arange(N) >= 300).astype(float),
         },
         {"enable": ON, "e": _E_FROM_M},
-        {"bands": None, "command": None, "joint": None},  # at window ends / from 300 on
+        # at window ends / from 300 on
+        {"bands": None, "command": None, "region": None, "joint": None},
         120,
     ),
     "follower_scalar_delayed": (

@@ -258,7 +258,8 @@ def test_rls_watched_part_follows_the_plant_watch(run_block):
         V, supervisor_window=5_000, supervisor_bands=2, supervisor_slot=0, **kw
     )
     ins = {"a": a, "x": x, "e": e, "y": y, "w": w, "enable": enable, "excited": excited}
-    out = run_block(block, {**ins, "bands": bands, "command": command}, n)
+    done = np.full(n, 2.0)  # the scheduler's region: its schedule is done
+    out = run_block(block, {**ins, "bands": bands, "command": command, "region": done}, n)
     held = enable.copy()
     held[1001:1501] = 0.0
     u, taps = _rls_reference(V, a, x, e, y, w, held, excited, 0.97, 10.0, 1, 50.0, restart=1500)
@@ -298,7 +299,14 @@ def test_rls_watched_part_contract(check_contract):
             "excited": np.zeros(n),
             "bands": bands,
             "command": command,
+            "region": np.where(np.arange(n) < 2 * w, 0.0, 2.0),
         },
         n=n,
-        later_effect={"bands": None, "command": None, "excited": None, "enable": None},
+        later_effect={
+            "bands": None,
+            "command": None,
+            "excited": None,
+            "enable": None,
+            "region": None,
+        },
     )

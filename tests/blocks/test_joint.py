@@ -317,6 +317,8 @@ def test_watching_follower_copies_the_joint_taps_and_stops_judging_in_the_joint_
     g.connect("en", "W.enable")
     g.connect("zero", "W.excited")
     g.connect("zero", "W.command")
+    g.add("done", blocks.Constant(2.0))  # the scheduler's region: done
+    g.connect("done", "W.region")
     g.connect("bands", "W.bands")
     g.connect("tj", "W.theta_joint")
     g.connect("jt", "W.joint")

@@ -66,6 +66,8 @@ def _run(taps, *, max_resets=3, n=30 * W, seed=0, joint=None, again=None):
         g.connect("off", f"W.{port}")
     g.connect("off", "watch.excited")
     g.connect("watch", "W.command")
+    g.add("done", blocks.ArraySource(np.full(n, 2.0)))  # the schedule is done (region N)
+    g.connect("done", "W.region")
     for name, src in (("pe", "e"), ("cmd", "watch"), ("th", "W.theta")):
         g.add(name, blocks.Probe())
         g.connect(src, name)
@@ -180,8 +182,15 @@ def test_plantwatch_and_watching_controller_keep_the_block_contract(check_contra
             "excited": np.zeros(n),
             "bands": bands,
             "command": command,
+            "region": np.where(np.arange(n) < 2 * w, 0.0, 2.0),  # another region's, then done
         },
         n=n,
         # bands act at window ends; enable not while a probe is pending (adaptation held)
-        later_effect={"bands": None, "command": None, "excited": None, "enable": None},
+        later_effect={
+            "bands": None,
+            "command": None,
+            "excited": None,
+            "enable": None,
+            "region": None,
+        },
     )

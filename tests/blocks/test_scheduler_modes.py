@@ -9,7 +9,8 @@ The rules, for region r whose phase 0 begins at sample s_r (s_0 = 0):
   that is a multiple of check_every and compares theta there with theta at the previous check
   (the first check with theta at sample p_r - 1, the last of phase 0);
 * the region converges at the first check with t >= min_dwell and
-  ||theta(k) - theta(k - check_every)|| <= tol ||theta(k)|| (theta not zero), or stops at
+  ||theta(k) - theta(k - check_every)|| <= tol ||theta(k)|| (theta not zero; or theta zero
+  at both checks: a controller that does not adapt), or stops at
   t = max_dwell; a decision at sample k takes effect at k + 1, so the region freezes at
   ``events[r, 1]`` = p_r + t, and s_{r+1} = events[r, 1].
 
@@ -131,20 +132,19 @@ def test_a_never_converging_region_stops_at_max_dwell_and_the_next_one_starts():
     assert np.all(rec["region"][120:] == 3)
 
 
-def test_a_zero_theta_never_counts_as_converged():
-    # ||theta|| = 0: the relative change is undefined; the rule asks for theta not zero
+def test_a_theta_that_stays_zero_counts_as_converged_one_that_falls_to_zero_does_not():
+    """||theta|| = 0 at a check: the relative change is undefined. A theta that was zero at the
+    previous check too (a controller that does not adapt: switched off, or withheld by its
+    identification check) has nothing to wait for and freezes at the first check after
+    min_dwell, as a constant one; a theta that fell to zero since (a revert) has changed."""
     n = 100
-    events, _ = run_scheduler(
-        [constant([0.0, 0.0], n)],
-        [0],
-        [1.0],
-        n,
-        warmup=10,
-        min_dwell=0,
-        max_dwell=40,
-        check_every=5,
-    )
-    assert events == [[10, 50]]
+    kw = {"warmup": 10, "min_dwell": 0, "max_dwell": 40, "check_every": 5}
+    events, _ = run_scheduler([constant([0.0, 0.0], n)], [0], [1.0], n, **kw)
+    assert events == constant_events(10, 0, 40, 5, 1) == [[10, 15]]
+    falls = constant([0.5, 0.0], n)
+    falls[12:] = 0.0  # zero from the first check on (t = 5, sample 14), which compares with 9
+    events, _ = run_scheduler([falls], [0], [1.0], n, **kw)
+    assert events == [[10, 20]]  # the second check (sample 19) sees zero twice
 
 
 def _tol_theta(n, before, after, at):

@@ -160,11 +160,11 @@ def test_supervisor_parameters_are_checked():
 # -- the band watch and probes ---------------------------------------------------------------
 
 
-def _watch_loop(ctrl, a, d, d1, enable, spill, harm=None, command=None, xref=None):
+def _watch_loop(ctrl, a, d, d1, enable, spill, harm=None, command=None, xref=None, region=None):
     """Region 0 of two bands: e = d + R W a is its own band; the other band's PES is
     e1 = d1 + spill * (R W a)(k-1) (its control leaking into band 1) + harm (something else
     that makes band 1 worse). ``bands`` = [e, e1]. ``xref``: the filtered reference, if not R a
-    (the exact model)."""
+    (the exact model); ``region``: the scheduler's active region (default 2: done)."""
     n = a.size
     g = graphs.Graph(fs=1.0)
     for name, x in (("a", a), ("d", d), ("d1", d1), ("en", enable), ("ex", np.zeros(n))):
@@ -195,6 +195,8 @@ def _watch_loop(ctrl, a, d, d1, enable, spill, harm=None, command=None, xref=Non
         g.connect("bands", "W.bands")
         g.add("cmd", blocks.ArraySource(np.zeros(n) if command is None else command))
         g.connect("cmd", "W.command")
+        g.add("reg", blocks.ArraySource(np.full(n, 2.0) if region is None else region))
+        g.connect("reg", "W.region")
     g.connect("en", "W.enable")
     g.connect("ex", "W.excited")
     for name, src in (("pe", "e"), ("pe1", "e1"), ("th", "W.theta")):
@@ -339,3 +341,34 @@ def test_recheck_intervals_double_up_to_their_bound():
     wanted = np.minimum(2 ** np.arange(1, gaps.size + 1), 8)  # requests after 2, 4, 8, 8 ...
     assert np.all(gaps >= wanted) and np.all(gaps < wanted + 4)  # + the wait for the slot
     np.testing.assert_allclose(th[-1], TARGET, atol=0.1)
+
+
+def test_no_suspicion_while_the_region_is_in_its_own_schedule():
+    """As above, something else makes band 0 worse from 10 W on. With the schedule done
+    (region = 2) the region asks for a probe at once and probes in its slot's next window,
+    12 W; the same while another region is in its schedule (region = 1 from 12 W to 24 W: a
+    frozen region is judged while the next one adapts). While its own region is in the schedule
+    (region = 0 until 24 W: its taps still converge, and holding them for a probe would stop
+    the scheduler's convergence test) nothing is probed; from 24 W the suspect windows are
+    verified by a probe as before. With its own region in the schedule throughout, never."""
+    n, on, busy_from, busy_until = 40 * W, 10 * W, 12 * W, 24 * W
+    rng = np.random.default_rng(8)
+    a, d = _signals(n, seed=5)
+    harm = np.zeros(n)
+    harm[on:] = 1.5 * np.sqrt(_power(d)) * rng.standard_normal(n - on)
+    enable = np.r_[np.zeros(W), np.ones(n - W)]
+    k = np.arange(n)
+    d1 = 0.3 * rng.standard_normal(n)
+
+    def probes(region):
+        _, _, _, st = _watch_loop(_watching(), a, d + harm, d1, enable, 0.0, region=region)
+        assert st["sup_events"][0] == 0
+        return st["sup_probe_log"][st["sup_probe_log"] >= 0]
+
+    done = probes(np.full(n, 2.0))
+    assert done.size >= 1 and done[0] == busy_from
+    other = probes(np.where(k < busy_from, 2.0, np.where(k < busy_until, 1.0, 2.0)))
+    np.testing.assert_array_equal(other, done)
+    own = probes(np.where(k < busy_until, 0.0, 2.0))
+    assert own.size >= 1 and own[0] >= busy_until
+    assert probes(np.zeros(n)).size == 0
