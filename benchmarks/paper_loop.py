@@ -78,6 +78,7 @@ def paper_spec(cfg: hp.PaperLoopConfig, actuators, P, S_D) -> application.FreqSe
         check_every=cfg.check_every,
         listen=0,  # the hand-fused kernel is Algorithm 1 verbatim: no listening phase,
         supervisor_window=0,  # no supervisors
+        poor_model_error=0.0,  # no identification check
     )
     return application.FreqSepSpec(
         fs=FS, actuators=actuators, P=P, S_D=S_D, regions=regions, schedule=sched
@@ -139,8 +140,9 @@ def bench_paper_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
 
 
 def bench_robust_loop(n: int = 1_000_000, repeats: int = 3, models=None) -> dict:
-    """The robust default (tracking schedule, automatic excitation, the regions' supervisors,
-    a listening phase) against today's Algorithm 1 graph (:func:`paper_spec`, no supervisors),
+    """The robust default (tracking schedule, automatic excitation, the regions' supervisors and
+    identification checks, a listening phase) against today's Algorithm 1 graph
+    (:func:`paper_spec`, no supervisors, no check),
     both as graphs on the same signals, timed interleaved in this process (medians). The
     regions are done within the first third of the default ``n``: the rest is the joint
     tracking's joint phase (``joint_share``, the share of the samples in it)."""
@@ -155,6 +157,7 @@ def bench_robust_loop(n: int = 1_000_000, repeats: int = 3, models=None) -> dict
             mode="tracking",
             listen=application.ScheduleSpec().listen,
             supervisor_window=application.ScheduleSpec().supervisor_window,
+            poor_model_error=application.ScheduleSpec().poor_model_error,
         ),
     )
     sims = []

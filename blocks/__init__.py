@@ -10,6 +10,7 @@ from .fir import FIR, FIRBank
 from .fullband import FullbandFxNLMS, FullbandFxRLS
 from .fxnlms import FxNLMSController
 from .identification import NLMSIdentifier, SubbandIdentifier
+from .identification_check import IdentificationCheck
 from .iir import IIR
 from .joint import (
     CrossCorrelationIdentifier,
@@ -53,6 +54,7 @@ __all__ = [
     "Probe",
     "SubbandIdentifier",
     "NLMSIdentifier",
+    "IdentificationCheck",
     "FilteredReference",
     "FxRLSController",
     "RegionScheduler",

@@ -29,6 +29,13 @@ With ``spec.schedule.joint_dwell > 0`` (the optional joint phase), or the joint 
     joint             JointFxRLSController: drives u:{act} with its u_i (the per-region taps
                       until the scheduler's joint phase, then one FxRLS over all taps)
 
+With ``spec.schedule.poor_model_error > 0`` (the default) and white excitation, per region::
+
+    xcorr{i}          CrossCorrelationIdentifier G_i (shared with the joint phase)
+    check{i}          IdentificationCheck: R_hat_i against G_i in the region's band; its
+                      ``enable`` (the scheduler's adapt{i}, or 0 while the model is poor)
+                      drives ctrl{i}.enable
+
 and ctrl{i} are FxRLSFollower blocks that take the joint controller's taps while they do not
 adapt (so that ctrl{i}.theta and the theta_q{i} probes show the taps in use).
 
@@ -85,6 +92,10 @@ class Names:
     @staticmethod
     def controller(i: int) -> str:
         return f"ctrl{i}"
+
+    @staticmethod
+    def check(i: int) -> str:
+        return f"check{i}"
 
     @staticmethod
     def probe(signal: str) -> str:
@@ -202,6 +213,7 @@ def frequency_separation(
         )
     g.add("scheduler", scheduler)
     joint = sched.joint_samples(spec.samples) > 0
+    checked = model_checked(spec)
     if joint:
         r0 = spec.regions[0]
         g.add(
@@ -228,7 +240,9 @@ def frequency_separation(
             exc = factories["excitation"](spec, act)
         else:
             taps = H if sched.band_limited_excitation else None
-            exc = blocks.Excitation(seed=spec.seed + 7919, sequence=w, taps=taps, unit_output=joint)
+            exc = blocks.Excitation(
+                seed=spec.seed + 7919, sequence=w, taps=taps, unit_output=joint or checked
+            )
         g.add(f"exc:{act}", exc)
         if spec.auto_excitation:
             g.add(f"level:{act}", _auto_level(spec, act, c))
@@ -251,7 +265,8 @@ def frequency_separation(
             if one_at_a_time:
                 g.connect("scheduler.region", f"bank_u:{act}.select")
         for j, i in enumerate(mine):
-            _add_region(g, spec, i, act, j, delay, factories, H[i])
+            check = checked and _white_with_unit_sequence(g.blocks[f"exc:{act}"])
+            _add_region(g, spec, i, act, j, delay, factories, H[i], edges[i] if check else None)
             g.connect(f"joint.u{i}" if joint else f"{Names.controller(i)}.u", f"u:{act}.in{j + 1}")
         _wire_actuator_taps(g, act, mine)
     _wire_plant_watch(g, spec)
@@ -263,6 +278,8 @@ def frequency_separation(
 
     if joint:
         _wire_joint(g, spec, n_q)
+    if checked:
+        _wire_model_checks(g, spec)
 
     dec = record_decimation(spec)
     probe = Names.probe
@@ -283,7 +300,15 @@ def frequency_separation(
 
 
 def _add_region(
-    g: Graph, spec: FreqSepSpec, i: int, act: str, j: int, delay: int, factories, h: np.ndarray
+    g: Graph,
+    spec: FreqSepSpec,
+    i: int,
+    act: str,
+    j: int,
+    delay: int,
+    factories,
+    h: np.ndarray,
+    check_band: tuple[float, float] | None = None,
 ):
     r = spec.regions[i]
     if "identifier" in factories:
@@ -313,7 +338,26 @@ def _add_region(
     g.connect(f"{xrn}", f"{ctn}.x")
     err = f"bank_e.out{i}" if spec.schedule.error == "subband" else "e"
     g.connect(err, f"{ctn}.e")
-    g.connect(f"scheduler.adapt{i}", f"{ctn}.enable")
+    if check_band is None:
+        g.connect(f"scheduler.adapt{i}", f"{ctn}.enable")
+    else:
+        width = ident.output("theta").width
+        g.add(
+            Names.check(i),
+            blocks.IdentificationCheck(
+                r.n_a,
+                r.n_b,
+                width,
+                spec.schedule.reference_taps,
+                check_band,
+                fs=spec.fs,
+                threshold=spec.schedule.poor_model_error,
+            ),
+        )
+        g.connect(f"scheduler.adapt{i}", f"{Names.check(i)}.adapt")
+        g.connect(f"{idn}.theta", f"{Names.check(i)}.theta")
+        g.connect(f"scheduler.identify{i}", f"{Names.check(i)}.identify")
+        g.connect(Names.check(i), f"{ctn}.enable")
     if ctrl.input("excited") is not None:
         g.connect("scheduler.excited", f"{ctn}.excited")
     if ctrl.input("bands") is not None:
@@ -397,12 +441,59 @@ def _auto_level(spec: FreqSepSpec, act: str, c: int) -> blocks.AutoExcitation:
     )
 
 
+def model_checked(spec: FreqSepSpec) -> bool:
+    """Whether the regions' identified models are checked (:class:`~freqsep.blocks.
+    IdentificationCheck`): ``schedule.poor_model_error > 0`` and white excitation (the
+    cross-correlation model G_i needs it; a region whose actuator has a band-limited or a
+    user's excitation block without a unit sequence ``w`` is not checked)."""
+    s = spec.schedule
+    return s.poor_model_error > 0 and not s.band_limited_excitation
+
+
+def _cross_correlation(g: Graph, spec: FreqSepSpec, i: int) -> str:
+    """Region i's cross-correlation model G_i of its actuator's R (``xcorr{i}``), added once."""
+    name = f"xcorr{i}"
+    if name in g.blocks:
+        return name
+    r = spec.regions[i]
+    exc = f"exc:{spec.actuator_names[spec.region_actuator_index()[i]]}"
+    if g.blocks[exc].output("w") is None:
+        raise SpecError(
+            f"blocks.excitation: the cross-correlation model G_{i} of the joint phase and of the "
+            f"identification check needs an excitation block with a 'w' output (its unit "
+            f"sequence); '{exc}' has none (schedule.poor_model_error = 0 turns the check off)"
+        )
+    auto = r.excitation == AUTO
+    taps = spec.schedule.reference_taps
+    g.add(name, blocks.CrossCorrelationIdentifier(taps, None if auto else r.excitation))
+    g.connect("e", f"{name}.e")
+    g.connect(f"{exc}.w", f"{name}.w")
+    if auto:
+        g.connect(f"{exc}.out", f"{name}.x")
+    g.connect(f"scheduler.identify{i}", f"{name}.enable")
+    return name
+
+
+def _white_with_unit_sequence(exc) -> bool:
+    """Whether an actuator's excitation block is white and gives its unit sequence (``w``), as
+    the cross-correlation model of an identification check needs."""
+    taps = exc.params.get("taps")
+    return exc.output("w") is not None and (taps is None or taps.shape == (1, 1))
+
+
+def _wire_model_checks(g: Graph, spec: FreqSepSpec) -> None:
+    """Each region's check{i} (where its actuator's excitation allows one) reads G_i
+    (``xcorr{i}``)."""
+    for i in range(len(spec.regions)):
+        if Names.check(i) in g.blocks:
+            g.connect(f"{_cross_correlation(g, spec, i)}.g", f"{Names.check(i)}.g")
+
+
 def _wire_joint(g: Graph, spec: FreqSepSpec, n_q: int) -> None:
     """The joint phase: per region a cross-correlation model G_i of R and the filtered
     reference x_i = G_i a_i; the joint controller's inputs (Mux of a_i, x_i and the ctrl{i}
     taps), and the ctrl{i} followers' taps."""
     n_reg = len(spec.regions)
-    acts = spec.actuator_names
     taps = spec.schedule.reference_taps
     multi = n_reg > 1
     if multi:
@@ -414,23 +505,11 @@ def _wire_joint(g: Graph, spec: FreqSepSpec, n_q: int) -> None:
         g.connect("joint_theta_init", "joint.theta_init")
     g.connect("e", "joint.e")
     g.connect("scheduler.joint", "joint.enable")
-    for i, (r, c) in enumerate(zip(spec.regions, spec.region_actuator_index(), strict=True)):
-        exc = f"exc:{acts[c]}"
-        if g.blocks[exc].output("w") is None:
-            raise SpecError(
-                "blocks.excitation: the joint phase (schedule.joint_dwell > 0) needs an "
-                f"excitation block with a 'w' output (its unit sequence); '{exc}' has none"
-            )
-        auto = r.excitation == AUTO
-        g.add(f"xcorr{i}", blocks.CrossCorrelationIdentifier(taps, None if auto else r.excitation))
+    for i in range(n_reg):
+        xcorr = _cross_correlation(g, spec, i)
         g.add(f"fxref{i}", blocks.FIRReference(taps))
-        g.connect("e", f"xcorr{i}.e")
-        g.connect(f"{exc}.w", f"xcorr{i}.w")
-        if auto:
-            g.connect(f"{exc}.out", f"xcorr{i}.x")
-        g.connect(f"scheduler.identify{i}", f"xcorr{i}.enable")
         g.connect(f"bank_a.out{i}", f"fxref{i}.a")
-        g.connect(f"xcorr{i}.g", f"fxref{i}.g")
+        g.connect(f"{xcorr}.g", f"fxref{i}.g")
         g.connect("scheduler.joint", f"fxref{i}.enable")
         g.connect(f"bank_a.out{i}", f"joint_a.in{i}" if multi else "joint.a")
         g.connect(f"fxref{i}", f"joint_x.in{i}" if multi else "joint.x")
@@ -717,7 +796,7 @@ def _excitation(spec: FreqSepSpec, v: ExcitationVariant, act: str):
         taps = np.tile(h, (H.shape[0], 1))  # the same filter whichever region is active
     elif v.kind == "band" or (v.kind == "white" and spec.schedule.band_limited_excitation):
         taps = H
-    unit = spec.schedule.joint_samples(spec.samples) > 0
+    unit = spec.schedule.joint_samples(spec.samples) > 0 or (taps is None and model_checked(spec))
     if v.kind == "file":
         from ..library.signals_io import SignalsIOError, open_array
 

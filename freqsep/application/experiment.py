@@ -43,6 +43,12 @@ METRICS_SCHEMA = {
                 "switched_off": "the region's control was switched off (too many reverts)",
                 "rejected_model_samples": "samples on which the filtered reference rejected the "
                 "identified model (a pole at or outside its max_pole_radius)",
+                "model_error_online": "the identification check's in-band model error at the "
+                "end of the region's identification: median |R_hat_i - G_i| / |G_i| against the "
+                "cross-correlation model G_i (null: not evaluated)",
+                "poorly_identified": "model_error_online above schedule.poor_model_error: the "
+                "region's controller was not adapted through R_hat_i (null: not checked, "
+                "schedule.poor_model_error = 0 or an excitation that is not white)",
             }
         ],
     },
@@ -349,6 +355,12 @@ def supervisor_report(sim, n_reg: int) -> dict[str, Any]:
             entry["probe_samples"] = [int(x) for x in plog[plog >= 0]]
         if "rejected" in xref:
             entry["rejected_model_samples"] = int(xref["rejected"][0])
+        entry["model_error_online"], entry["poorly_identified"] = None, None  # not checked
+        if Names.check(i) in sim.blocks:
+            check = sim.state(Names.check(i))
+            checked = int(check["checks"][0]) > 0
+            entry["model_error_online"] = float(check["error"][0]) if checked else None
+            entry["poorly_identified"] = bool(check["poor"][0] == 1)
         per_region.append(entry)
     out = {
         "events": sum(r["reverts"] for r in per_region),

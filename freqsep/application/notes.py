@@ -3,7 +3,8 @@
 :func:`strict_metrics` replaces each non-finite number of a run's metrics by ``None`` (JSON
 ``null``) and adds to the top-level ``notes`` list one line per replaced value saying why it
 could not be computed, plus a line when the schedule did not finish within the run (a run
-shorter than the schedule) or finished too late for its own evaluation window. It is
+shorter than the schedule) or finished too late for its own evaluation window, and one per
+region whose identification was poor (not adapted). It is
 idempotent, and ``json.dumps(strict_metrics(m), allow_nan=False)`` always succeeds.
 """
 
@@ -29,6 +30,9 @@ def _why(path: str, metrics: dict[str, Any]) -> str:
         zero = bool(theta) and all(t == 0 for t in theta)
         events = (metrics.get("schedule") or {}).get("events") or []
         started = i < len(events) and events[i][0] >= 0
+        poor = _poor(metrics, i)
+        if key.startswith("controller_") and zero and poor:
+            return f"W_{i} is still zero (region {i} was poorly identified, so not adapted)"
         if key.startswith("controller_") and zero:
             when = (
                 "its controller phase never started within the run"
@@ -45,6 +49,26 @@ def _why(path: str, metrics: dict[str, Any]) -> str:
     if path.startswith("fraction_of_structure_bound"):
         return "the structure bound is not positive"
     return "it could not be computed"
+
+
+def _poor(metrics: dict[str, Any], i: int) -> bool:
+    regions = (metrics.get("supervisor") or {}).get("regions") or []
+    return i < len(regions) and bool(regions[i].get("poorly_identified"))
+
+
+def _identification_notes(metrics: dict[str, Any]) -> list[str]:
+    regions = (metrics.get("supervisor") or {}).get("regions") or []
+    out = []
+    for i, r in enumerate(regions):
+        if r.get("poorly_identified"):
+            err = r.get("model_error_online")
+            out.append(
+                f"Region {i} was poorly identified (in-band model error {err:.2f} against the "
+                "cross-correlation model, above schedule.poor_model_error): its controller was "
+                f"not adapted. Raise its excitation (regions.excitation, or 'auto') or the model "
+                "orders (regions.n_a, regions.n_b)."
+            )
+    return out
 
 
 def _walk(value: Any, path: str, metrics: dict, notes: list[str]) -> Any:
@@ -102,7 +126,7 @@ def strict_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
     found: list[str] = []
     body = {k: v for k, v in metrics.items() if k != "notes"}
     out = _walk(body, "", metrics, found)
-    for line in _schedule_notes(metrics) + found:
+    for line in _schedule_notes(metrics) + _identification_notes(metrics) + found:
         if line not in notes:
             notes.append(line)
     out["notes"] = notes

@@ -159,6 +159,8 @@ class CaseResult:
     optimum_band_db: list[float] = field(default_factory=list)
     band_share: list[float] = field(default_factory=list)
     supervisor_events: int = 0
+    model_error_online: list[float | None] = field(default_factory=list)
+    poorly_identified: list[int] = field(default_factory=list)
 
     @property
     def drifting(self) -> bool:
@@ -232,6 +234,9 @@ def judge(case: str, drive: str, seed: int, spec: Any, signals: Any, metrics: di
     ).reduction_db
     sup = metrics.get("supervisor") or {}
     res.supervisor_events = int(sup.get("events", 0) or 0)
+    regions = sup.get("regions") or []
+    res.model_error_online = [r.get("model_error_online") for r in regions]
+    res.poorly_identified = [i for i, r in enumerate(regions) if r.get("poorly_identified")]
     return res
 
 
@@ -305,4 +310,11 @@ def row(r: CaseResult) -> str:
 def summary(results: Sequence[CaseResult]) -> str:
     """The count of runs meeting every target."""
     ok = sum(not r.failures() for r in results)
-    return f"{ok} of {len(results)} runs meet every target"
+    poor = sum(len(r.poorly_identified) for r in results)
+    worst = max(
+        (e for r in results for e in r.model_error_online if e is not None), default=float("nan")
+    )
+    return (
+        f"{ok} of {len(results)} runs meet every target; {poor} regions poorly identified "
+        f"(largest online model error {worst:.2f})"
+    )

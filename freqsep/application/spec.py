@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ..blocks.identification_check import POOR_MODEL_ERROR
 from ..blocks.supervision import (
     DEFAULT_MARGIN_DB,
     DEFAULT_MAX_STRIKES,
@@ -157,7 +158,12 @@ class ScheduleSpec:
       region's subband PES may be over a window before its W_i is reverted;
     * ``supervisor_reopen``: samples of re-opened adaptation after a revert;
     * ``supervisor_max_strikes``: harmful windows in a row after which a region's control stays
-      off.
+      off;
+    * ``poor_model_error``: the in-band model error (median of ``|R_hat_i - G_i| / |G_i|``
+      against the cross-correlation model G_i estimated during the same identification) above
+      which a region's identification is poor: its controller is not adapted (see
+      :class:`~freqsep.blocks.IdentificationCheck`); 0: no check. It needs white excitation
+      (``band_limited_excitation = false``).
 
     Optional joint phase (off with ``joint_dwell = 0``, the default): during each region's
     warm-up a ``reference_taps``-tap FIR model G_i of its actuator's R is also estimated by
@@ -196,6 +202,7 @@ class ScheduleSpec:
     supervisor_margin_db: float = DEFAULT_MARGIN_DB
     supervisor_reopen: int = DEFAULT_REOPEN
     supervisor_max_strikes: int = DEFAULT_MAX_STRIKES
+    poor_model_error: float = POOR_MODEL_ERROR
 
     @property
     def supervised(self) -> bool:
@@ -396,6 +403,11 @@ def check_spec(spec: FreqSepSpec) -> None:
         raise SpecError(
             "schedule.supervisor_margin_db: must be a finite margin >= 0 dB, "
             f"got {s.supervisor_margin_db!r}"
+        )
+    if not (_is_number(s.poor_model_error) and s.poor_model_error >= 0):
+        raise SpecError(
+            "schedule.poor_model_error: must be a finite model error >= 0 (0: no check), "
+            f"got {s.poor_model_error!r}"
         )
     if s.tracking not in ("joint", "regions"):
         raise SpecError(f"schedule.tracking: must be 'joint' or 'regions', got {s.tracking!r}")

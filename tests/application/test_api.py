@@ -219,6 +219,9 @@ def test_toml_regions_as_bank_bands_variants_excitation_and_initial_taps(tmp_pat
     assert np.allclose(exc.params["taps"], np.tile(bank[[2, 3, 5]].sum(axis=0), (2, 1)))
     assert type(g.blocks["exc:vcm"]) is blocks.Excitation
     assert g.blocks["exc:vcm"].params["taps"].shape == (1, 1)  # white
+    # the identification check needs white excitation: region 0 (vcm) has one, region 1 (the
+    # band-limited ma excitation) not
+    assert "check0" in g.blocks and "check1" not in g.blocks
 
 
 def test_prototype_like_toml_runs_with_a_recorded_excitation(tmp_path, record):

@@ -49,7 +49,9 @@ def test_the_builtin_run_tracks_jointly_to_the_end_of_the_run(builtin):
 def test_tracking_regions_is_the_per_region_tracking(builtin):
     spec = builtin.with_(schedule=dataclasses.replace(builtin.schedule, tracking="regions"))
     g = frequency_separation(spec).graph
-    assert "joint" not in g.blocks and "xcorr0" not in g.blocks
+    assert "joint" not in g.blocks and "fxref0" not in g.blocks
+    # the cross-correlation model G_0 only for the identification check
+    assert [c.dst for c in g.connections if c.src == "xcorr0"] == ["check0"]
     assert type(g.blocks["ctrl0"]).__name__ == "FxRLSController"
 
 

@@ -44,6 +44,11 @@ def check_paper_figures(m):
         assert lo <= band <= hi, m["attenuation_db"]["per_band"]
     for r, (lo, hi) in zip(m["regions"], MODEL_ERROR, strict=True):
         assert lo <= r["model_error_median"] <= hi, [x["model_error_median"] for x in m["regions"]]
+    # the identification check: every region's model good enough to adapt through, and its
+    # online error (against the cross-correlation model G_i) close to the one against the true R
+    for r, s in zip(m["regions"], m["supervisor"]["regions"], strict=True):
+        assert not s["poorly_identified"]
+        assert abs(s["model_error_online"] - r["model_error_median"]) < 0.1, (r, s)
 
 
 def test_schedule_completes_and_reaches_the_measured_figures(seed0):
