@@ -27,7 +27,6 @@ from .supervision import (
     DEFAULT_WINDOW,
     adapting,
     adapting_bands,
-    in_own_schedule,
     supervise,
     supervise_bands,
     supervisor_parts,
@@ -273,7 +272,7 @@ def _delayless_rls_update_bands(k, p, s, a, x, e, y, w, enable, excited, bands, 
     # the taps come back as V c; a strike, counted in sup_events, resets them with the taps)
     y_hat = _delayless_rls_step(p, s, x, e, y, w, adapting_bands(s, enable), excited)
     events = s.sup_events[0]
-    supervise_bands(k, p, s, e, y_hat, excited, bands, command, in_own_schedule(p, region))
+    supervise_bands(k, p, s, e, y_hat, excited, bands, command, region)
     if s.sup_events[0] != events:
         _follow_revert(s.theta, p.basis, s.coef, s.started)
     line_push(s.a_line, s.a_head, a)

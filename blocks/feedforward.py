@@ -17,7 +17,6 @@ from .supervision import (
     adapting,
     adapting_bands,
     contribution,
-    in_own_schedule,
     supervise,
     supervise_bands,
     supervisor_parts,
@@ -243,7 +242,7 @@ def _ctrl_update_bands(k, p, s, a, x, e, enable, excited, bands, command, region
     y_hat = contribution(s.theta, x, s.x_line, s.x_head, s.delay[0])
     if adapting_bands(s, enable):
         _ctrl_step(p, s, x, e)
-    supervise_bands(k, p, s, e, y_hat, excited, bands, command, in_own_schedule(p, region))
+    supervise_bands(k, p, s, e, y_hat, excited, bands, command, region)
     line_push(s.a_line, s.a_head, a)
     line_push(s.x_line, s.x_head, x)
 

@@ -374,14 +374,14 @@ def in_own_schedule(p, region):
 
 
 @kernel
-def supervise_bands(k, p, s, e, y_hat, excited, bands, command, busy):
+def supervise_bands(k, p, s, e, y_hat, excited, bands, command, region):
     """:func:`supervise`, watching every band's PES ``bands`` and verifying a suspect window by
     a probe (see the module docstring); ``command`` from a
-    :class:`~freqsep.blocks.PlantWatch` mutes the taps (1) or resets them (2); ``busy``:
-    this region is in its schedule this sample (:func:`in_own_schedule`)."""
+    :class:`~freqsep.blocks.PlantWatch` mutes the taps (1) or resets them (2); ``region``: the
+    scheduler's active region (:func:`in_own_schedule`)."""
     if p.sup_window[0] == 0:
         return
-    if busy:
+    if in_own_schedule(p, region):
         s.sup_busy[0] = 1
         if s.sup_probe[0] == PENDING:
             # asked for before the region's own schedule began: withdrawn, as a suspicion

@@ -29,7 +29,8 @@ With ``spec.schedule.joint_dwell > 0`` (the optional joint phase), or the joint 
     joint             JointFxRLSController: drives u:{act} with its u_i (the per-region taps
                       until the scheduler's joint phase, then one FxRLS over all taps)
 
-With ``spec.schedule.poor_model_error > 0`` (the default) and white excitation, per region::
+With ``spec.schedule.poor_model_error > 0`` (the default), per region whose actuator's excitation
+is white::
 
     xcorr{i}          CrossCorrelationIdentifier G_i (shared with the joint phase)
     check{i}          IdentificationCheck: R_hat_i against G_i in the region's band; its
@@ -240,9 +241,8 @@ def frequency_separation(
             exc = factories["excitation"](spec, act)
         else:
             taps = H if sched.band_limited_excitation else None
-            exc = blocks.Excitation(
-                seed=spec.seed + 7919, sequence=w, taps=taps, unit_output=joint or checked
-            )
+            unit = joint or (checked and taps is None)
+            exc = blocks.Excitation(seed=spec.seed + 7919, sequence=w, taps=taps, unit_output=unit)
         g.add(f"exc:{act}", exc)
         if spec.auto_excitation:
             g.add(f"level:{act}", _auto_level(spec, act, c))
@@ -443,11 +443,11 @@ def _auto_level(spec: FreqSepSpec, act: str, c: int) -> blocks.AutoExcitation:
 
 def model_checked(spec: FreqSepSpec) -> bool:
     """Whether the regions' identified models are checked (:class:`~freqsep.blocks.
-    IdentificationCheck`): ``schedule.poor_model_error > 0`` and white excitation (the
-    cross-correlation model G_i needs it; a region whose actuator has a band-limited or a
-    user's excitation block without a unit sequence ``w`` is not checked)."""
-    s = spec.schedule
-    return s.poor_model_error > 0 and not s.band_limited_excitation
+    IdentificationCheck`, ``schedule.poor_model_error > 0``): each region whose actuator's
+    excitation is white and gives its unit sequence ``w`` (:func:`_white_with_unit_sequence`:
+    the cross-correlation model G_i needs it; a band-limited excitation, or a user's block
+    without ``w``, leaves its regions unchecked)."""
+    return spec.schedule.poor_model_error > 0
 
 
 def _cross_correlation(g: Graph, spec: FreqSepSpec, i: int) -> str:
@@ -459,9 +459,8 @@ def _cross_correlation(g: Graph, spec: FreqSepSpec, i: int) -> str:
     exc = f"exc:{spec.actuator_names[spec.region_actuator_index()[i]]}"
     if g.blocks[exc].output("w") is None:
         raise SpecError(
-            f"blocks.excitation: the cross-correlation model G_{i} of the joint phase and of the "
-            f"identification check needs an excitation block with a 'w' output (its unit "
-            f"sequence); '{exc}' has none (schedule.poor_model_error = 0 turns the check off)"
+            "blocks.excitation: the joint phase (schedule.joint_dwell > 0) needs an "
+            f"excitation block with a 'w' output (its unit sequence); '{exc}' has none"
         )
     auto = r.excitation == AUTO
     taps = spec.schedule.reference_taps
