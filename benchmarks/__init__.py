@@ -30,8 +30,9 @@ def run_all(quick: bool = False, peers: bool = True) -> list[dict]:
         rows.append(rb)
         print(
             f"robust   default / Algorithm 1 graph: {rb['robust_us']:.3f} / "
-            f"{rb['algorithm1_us']:.3f} us/sample = {rb['ratio']:.2f} "
-            f"({100 * rb['joint_share']:.0f} % of the samples in the joint phase)",
+            f"{rb['algorithm1_us']:.3f} us/sample, ratio {rb['ratio']:.2f} (median of the "
+            f"repeats' ratios; of the medians {rb['ratio_of_medians']:.2f}; "
+            f"{100 * rb['joint_share']:.0f} % of the samples in the joint phase)",
             flush=True,
         )
     ct = compile_time.bench_compile_20_blocks()

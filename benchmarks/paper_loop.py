@@ -139,13 +139,17 @@ def bench_paper_loop(n: int = 400_000, repeats: int = 3, models=None) -> dict:
     }
 
 
-def bench_robust_loop(n: int = 1_000_000, repeats: int = 3, models=None) -> dict:
+def bench_robust_loop(n: int = 1_000_000, repeats: int = 7, models=None) -> dict:
     """The robust default (tracking schedule, automatic excitation, the regions' supervisors and
     identification checks, a listening phase) against today's Algorithm 1 graph
     (:func:`paper_spec`, no supervisors, no check),
     both as graphs on the same signals, timed interleaved in this process (medians). The
     regions are done within the first third of the default ``n``: the rest is the joint
-    tracking's joint phase (``joint_share``, the share of the samples in it)."""
+    tracking's joint phase (``joint_share``, the share of the samples in it).
+
+    ``ratio`` is the median of the repeats' own ratios (each repeat times both graphs one
+    after the other): on a shared machine whose speed drifts by tens of percent within a
+    minute, that is steadier than the ratio of the two medians (``ratio_of_medians``)."""
     import dataclasses
 
     _, source, (a, d, w), _, base = _paper_case(n, models)
@@ -174,6 +178,7 @@ def bench_robust_loop(n: int = 1_000_000, repeats: int = 3, models=None) -> dict
             sim.run(n)
             times[j].append(time.perf_counter() - t)
     tb, tr = (statistics.median(x[1:]) for x in times)  # the first run warms the caches
+    paired = statistics.median(r / b for b, r in zip(times[0][1:], times[1][1:], strict=True))
     events = sims[1].state("scheduler")["events"]
     joint_start = int(events[-1, 0]) if robust.schedule.joint_tracking else -1
     return {
@@ -182,6 +187,7 @@ def bench_robust_loop(n: int = 1_000_000, repeats: int = 3, models=None) -> dict
         "joint_share": (n - joint_start) / n if joint_start >= 0 else 0.0,
         "algorithm1_us": tb / n * 1e6,
         "robust_us": tr / n * 1e6,
-        "ratio": tr / tb,
+        "ratio": paired,
+        "ratio_of_medians": tr / tb,
         "models": source,
     }

@@ -129,7 +129,7 @@ class CrossCorrelationIdentifier(Block):
 
 @kernel
 def _fxref_output(k, p, s, a, g, enable):
-    if enable <= 0.5:
+    if enable <= 0.5 or (k + p.span[0] - 1) % p.every[0] >= p.span[0]:
         return (0.0,)
     G = as_array(g, s.tmp)
     line, h = s.a_line, s.a_head[0] - 1  # line[h + j] = a(k - j), j >= 1
@@ -166,18 +166,29 @@ class FIRReference(Block):
     (= ``scipy.signal.lfilter(g, 1, a)`` for a constant g) while ``enable > 0.5``, else 0 (the
     delay line of ``a`` is kept either way).
 
+    For a consumer that reads ``x`` only every ``every`` samples, ``x(k), ..., x(k-span+1)`` at
+    ``k = 0 mod every`` (a :class:`JointFxRLSController` with ``every`` and ``span = n_q``), x
+    is computed only at the samples with ``(k + span - 1) mod every < span`` and is 0 at the
+    others: ``span / every`` of the cost.
+
     Ports: inputs ``a``, ``g`` (width T) and ``enable``, all feedthrough; output ``x``.
     """
 
     output_kernel = _fxref_output
     update_kernel = _fxref_update
 
-    def __init__(self, taps: int = 128, *, fs=None) -> None:
+    def __init__(self, taps: int = 128, *, every: int = 1, span: int = 1, fs=None) -> None:
         self.taps = whole(self, "taps", taps, 1)
+        self.every = whole(self, "every", every, 1)
+        self.span = min(whole(self, "span", span, 1), self.every)
         line, head = line_state(self.taps - 1)
         super().__init__(
             inputs=[Port("a", 1), Port("g", self.taps), Port("enable", 1)],
             outputs=[Port("x", 1)],
+            params={
+                "every": np.array([self.every], dtype=np.int64),
+                "span": np.array([self.span], dtype=np.int64),
+            },
             state={"a_line": line, "a_head": head, "tmp": np.zeros(1)},
             fs=fs,
         )
@@ -193,10 +204,14 @@ def _joint_u(th, av, al, ah, nq, out):
         acc = 0.0
         acc += th[i * nq] * av[i]
         for j in range(1, nq):
-            acc += th[i * nq + j] * al[i, ah[i] + j - 1]
+            acc += th[i * nq + j] * al[np.uint64(i), np.uint64(ah[i] + j - 1)]
         out[i] = acc
+
+
+@kernel
+def _show_taps(th, n, out):
+    # the theta outputs: out[n:] = [th, th]
     m = th.shape[0]
-    n = av.shape[0]
     for q in range(m):
         out[n + q] = th[q]
         out[n + m + q] = th[q]
@@ -204,13 +219,16 @@ def _joint_u(th, av, al, ah, nq, out):
 
 @kernel
 def _joint_output(k, p, s, a, theta_init):
+    # once started, the theta outputs are written where theta changes (_joint_update)
     nq = p.n_q[0]
     av = as_array(a, s.tmp_a)
     out = s.out
     if s.started[0] > 0:
         _joint_u(s.theta, av, s.a_lines, s.a_heads, nq, out)
     else:
-        _joint_u(as_array(theta_init, s.tmp_theta), av, s.a_lines, s.a_heads, nq, out)
+        ti = as_array(theta_init, s.tmp_theta)
+        _joint_u(ti, av, s.a_lines, s.a_heads, nq, out)
+        _show_taps(ti, av.shape[0], out)
     return (out,)
 
 
@@ -354,19 +372,25 @@ def _joint_update(k, p, s, a, x, e, enable, theta_init):
             for q in range(theta.shape[0]):
                 theta[q] = ti[q]
             started[0] = 1
-        for i in range(n_reg):
-            phi[i * nq] = xv[i]
-            for j in range(1, nq):
-                phi[i * nq + j] = xl[i, xh[i] + j - 1]
-        if s.n_prior[0] < p.prior[0]:
-            _measure_prior(p, s, phi)
-        else:
-            rls_step(theta, P, phi, -e, p.lam[0], s.trace_cap[0], Pphi)
-            if p.band_ridge[0] == 1:
-                _bound_diagonal(s)
+            s.shown[0] = 0
+        if k % p.every[0] == 0:
+            s.shown[0] = 0
+            for i in range(n_reg):
+                phi[i * nq] = xv[i]
+                for j in range(1, nq):
+                    phi[i * nq + j] = xl[np.uint64(i), np.uint64(xh[i] + j - 1)]
+            if s.n_prior[0] < p.prior[0]:
+                _measure_prior(p, s, phi)
+            else:
+                rls_step(theta, P, phi, -e, p.lam[0], s.trace_cap[0], Pphi)
+                if p.band_ridge[0] == 1:
+                    _bound_diagonal(s)
     for i in range(n_reg):
         row_push(al, ah, i, av[i])
         row_push(xl, xh, i, xv[i])
+    if s.shown[0] == 0 and started[0] > 0:
+        _show_taps(theta, n_reg, s.out)
+        s.shown[0] = 1
 
 
 ACTIVE, MUTED, OFF = 0, 1, 3
@@ -398,6 +422,7 @@ def _joint_update_watch(k, p, s, a, x, e, enable, theta_init, command, bands):
             theta, P = s.theta, s.P
             for q in range(theta.shape[0]):
                 theta[q] = 0.0
+            s.shown[0] = 0
             if s.n_prior[0] >= p.prior[0] > 0:
                 F0 = s.Cxx
                 for q in range(P.shape[0]):
@@ -425,9 +450,15 @@ class JointFxRLSController(Block):
         F <- (F - F phi phi^T F / (lambda + phi^T F phi)) / lambda     (trace(F) bounded)
 
     (:func:`~freqsep.blocks.rls.rls_step` on the target ``-e``, the sign convention of
-    :class:`~freqsep.blocks.FxRLSController`), F = ``p0`` I at the start. With ``p0=None`` the
+    :class:`~freqsep.blocks.FxRLSController`), F = ``p0`` I at the start. With ``every = D > 1``
+    the step is taken only at the samples ``k = 0 mod D``, with the forgetting factor
+    ``lambda^D`` (the same memory in samples, 1/D of the cost: consecutive regressors of
+    narrow-band references are nearly collinear, so the skipped equations add little); the
+    references need then be computed only at ``k .. k - nQ + 1`` of those samples
+    (:class:`FIRReference` with ``every = D``, ``span = nQ``). With ``p0=None`` the
     covariance is fitted to the data instead: for the first ``prior`` enabled samples the taps
-    are held and ``C = sum phi phi^T`` is measured, then ``F = (C + r (trace C / n) I)^-1``
+    are held and ``C = sum phi phi^T`` is measured (at the step samples only), then
+    ``F = (C + r (trace C / n) I)^-1``
     (``r`` = :data:`PRIOR_RIDGE`: a prior worth about ``prior`` samples of data, shaped like it,
     and bounded where the data does not excite a tap: no start transient, whatever the signals'
     scale), and the trace bound becomes :data:`TRACE_GROWTH` times its trace. Watched (below),
@@ -474,10 +505,12 @@ class JointFxRLSController(Block):
         trace_max: float | None = 1e6,
         watched: bool = False,
         prior: int = 2_000,
+        every: int = 1,
         fs=None,
     ) -> None:
         self.n_regions = whole(self, "n_regions", n_regions, 1)
         self.n_q = whole(self, "n_q", n_q, 1)
+        self.every = whole(self, "every", every, 1)
         if not isinstance(watched, (bool, np.bool_)):
             raise fail(self, "watched", "true or false", watched)
         self.watched = bool(watched)
@@ -487,6 +520,8 @@ class JointFxRLSController(Block):
         scaled = p0 is None
         prior = whole(self, "prior", prior, 1) if scaled else 0
         lam, p0, tmax = rls_settings(self, lam, 1.0 if scaled else p0, trace_max)
+        lam = lam**self.every
+        prior = -(-prior // self.every)  # update samples
         N, nq = self.n_regions, self.n_q
         n = N * nq
         m = 2 * max(nq - 1, 1)
@@ -512,6 +547,7 @@ class JointFxRLSController(Block):
                 "n_reg": np.array([N], dtype=np.int64),
                 "n_q": np.array([nq], dtype=np.int64),
                 "prior": np.array([prior], dtype=np.int64),
+                "every": np.array([self.every], dtype=np.int64),
                 "band_ridge": np.array([1 if self.watched and scaled else 0], dtype=np.int64),
             },
             state={
@@ -532,6 +568,7 @@ class JointFxRLSController(Block):
                 "Pphi": np.zeros(n),
                 "out": np.zeros(N + 2 * n),
                 "started": np.zeros(1, dtype=np.int64),
+                "shown": np.zeros(1, dtype=np.int64),
                 "tmp_a": np.zeros(1),
                 "tmp_theta": np.zeros(1),
                 "tmp_x": np.zeros(1),

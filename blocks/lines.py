@@ -23,8 +23,8 @@ def line_push(line, head, x):
     h = head[0] - 1
     if h < 0:
         h += n
-    line[h] = x
-    line[h + n] = x
+    line[np.uint64(h)] = x
+    line[np.uint64(h + n)] = x
     head[0] = h
 
 
@@ -35,6 +35,6 @@ def row_push(lines, heads, i, x):
     h = heads[i] - 1
     if h < 0:
         h += n
-    lines[i, h] = x
-    lines[i, h + n] = x
+    lines[np.uint64(i), np.uint64(h)] = x
+    lines[np.uint64(i), np.uint64(h + n)] = x
     heads[i] = h

@@ -227,6 +227,7 @@ def frequency_separation(
                 trace_max=r0.trace_max,
                 watched=sched.joint_tracking and sched.supervised,
                 prior=sched.joint_prior,
+                every=sched.joint_step_every(),
             ),
         )
 
@@ -506,7 +507,10 @@ def _wire_joint(g: Graph, spec: FreqSepSpec, n_q: int) -> None:
     g.connect("scheduler.joint", "joint.enable")
     for i in range(n_reg):
         xcorr = _cross_correlation(g, spec, i)
-        g.add(f"fxref{i}", blocks.FIRReference(taps))
+        g.add(
+            f"fxref{i}",
+            blocks.FIRReference(taps, every=spec.schedule.joint_step_every(), span=n_q),
+        )
         g.connect(f"bank_a.out{i}", f"fxref{i}.a")
         g.connect(f"{xcorr}.g", f"fxref{i}.g")
         g.connect("scheduler.joint", f"fxref{i}.enable")

@@ -11,6 +11,7 @@ import pytest
 from freqsep.application import SpecError
 from freqsep.application.builder import frequency_separation
 from freqsep.application.config import default_config
+from freqsep.application.spec import JOINT_TRACKING_EVERY
 
 
 def _driver(graph, dst, port):
@@ -60,3 +61,26 @@ def test_the_tracking_key_is_checked(builtin):
         builtin.with_(schedule=dataclasses.replace(builtin.schedule, tracking="both"))
     with pytest.raises(SpecError, match=r"schedule.tracking = 'joint'.*white.*'regions'"):
         builtin.with_(schedule=dataclasses.replace(builtin.schedule, band_limited_excitation=True))
+
+
+def test_the_joint_step_every_d_samples_reaches_the_controller_and_its_references(builtin):
+    s = builtin.schedule
+    # the joint tracking steps the joint FxRLS every D samples, the optional joint phase at each
+    assert s.joint_every is None and s.joint_step_every() == JOINT_TRACKING_EVERY > 1
+    finite = dataclasses.replace(s, mode="sequential", joint_dwell=100_000)
+    assert finite.joint_step_every() == 1
+    for every in (1, 5):
+        spec = builtin.with_(schedule=dataclasses.replace(s, joint_every=every))
+        g = frequency_separation(spec).graph
+        joint = g.blocks["joint"]
+        assert joint.params["every"][0] == every
+        lam = s.lambda_joint or spec.regions[0].lambda_q
+        assert joint.params["lam"][0] == pytest.approx(lam**every, rel=1e-15)
+        for i in range(len(spec.regions)):
+            ref = g.blocks[f"fxref{i}"]
+            assert (ref.params["every"][0], ref.params["span"][0]) == (
+                every,
+                min(joint.n_q, every),
+            )
+    with pytest.raises(SpecError, match=r"schedule.joint_every: must be a whole number >= 1"):
+        builtin.with_(schedule=dataclasses.replace(s, joint_every=0))

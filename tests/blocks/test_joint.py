@@ -2,6 +2,7 @@
 least-squares references."""
 
 import numpy as np
+import pytest
 from scipy import signal
 
 from freqsep import blocks, graphs
@@ -58,7 +59,10 @@ def test_cross_correlation_identifier_holds_when_disabled():
     assert np.all(rec["g"][151:] == rec["g"][151])
 
 
-def test_fir_reference_equals_lfilter():
+@pytest.mark.parametrize("every, span", [(1, 1), (4, 2), (16, 4), (5, 5), (3, 7)])
+def test_fir_reference_equals_lfilter_where_it_is_read(every, span):
+    """Enabled, x = lfilter(g, 1, a) at the samples a step every ``every`` samples reads
+    (x(k) .. x(k - span + 1) at k = 0 mod every), 0 at the others; disabled, 0."""
     rng = np.random.default_rng(2)
     n, T = 3000, 12
     a = rng.standard_normal(n)
@@ -66,7 +70,7 @@ def test_fir_reference_equals_lfilter():
     g = graphs.Graph(fs=FS)
     g.add("a", blocks.ArraySource(a))
     g.add("G", blocks.Constant(taps))
-    g.add("x", blocks.FIRReference(T))
+    g.add("x", blocks.FIRReference(T, every=every, span=span))
     g.add("on", blocks.ArraySource((np.arange(n) >= 1000).astype(float)))
     g.connect("a", "x.a")
     g.connect("G", "x.g")
@@ -75,16 +79,24 @@ def test_fir_reference_equals_lfilter():
     g.connect("x", "p")
     x = g.compile().run(n)["p"]
     assert np.all(x[:1000] == 0.0)  # disabled: no output, but the delay line keeps running
-    np.testing.assert_allclose(x[1000:], signal.lfilter(taps, [1.0], a)[1000:], rtol=0, atol=1e-12)
+    k = np.arange(n)
+    read = np.zeros(n, dtype=bool)
+    for j in range(min(span, every)):
+        read[(k + j) % every == 0] = True
+    read[:1000] = False
+    ref = signal.lfilter(taps, [1.0], a)
+    np.testing.assert_allclose(x[read], ref[read], rtol=0, atol=1e-12)
+    assert np.all(x[~read] == 0.0)
+    assert read.sum() == pytest.approx(2000 * min(span, every) / every, abs=span)
 
 
-def joint_graph(a_list, d, plants, n_q, enable, theta_init, p0=1e3, **kw):
+def joint_graph(a_list, d, plants, n_q, enable, theta_init, p0=1e3, lam=1.0, **kw):
     """e = d + sum_i R_i u_i, u_i from the joint controller; x_i = R_i a_i (exact models)."""
     N = len(a_list)
     g = graphs.Graph(fs=FS)
     g.add("d", blocks.ArraySource(d))
     g.add("en", blocks.ArraySource(enable))
-    g.add("J", blocks.JointFxRLSController(N, n_q, lam=1.0, p0=p0, trace_max=1e9, **kw))
+    g.add("J", blocks.JointFxRLSController(N, n_q, lam=lam, p0=p0, trace_max=1e9, **kw))
     g.add("ma", blocks.Mux([1] * N))
     g.add("mx", blocks.Mux([1] * N))
     g.add("th0", blocks.Constant(theta_init))
@@ -121,18 +133,24 @@ def two_region_problem(n, seed=3):
     return [a0, a1], d, plants
 
 
+def joint_least_squares(a_list, d, plants, n_q):
+    """The independent reference: min || d + sum_i sum_j w_ij (R_i a_i)(k - j) ||; (X, w)."""
+    n = d.size
+    cols = []
+    for a, b in zip(a_list, plants, strict=True):
+        x = signal.lfilter(b, [1.0], a)
+        cols += [np.r_[np.zeros(j), x[: n - j]] for j in range(n_q)]
+    X = np.column_stack(cols)
+    return X, np.linalg.lstsq(X, -d, rcond=None)[0]
+
+
 def test_joint_controller_converges_to_the_joint_least_squares_optimum():
     n, n_q = 40_000, 3
     a_list, d, plants = two_region_problem(n)
     g = joint_graph(a_list, d, plants, n_q, np.ones(n), np.zeros(2 * n_q))
     rec = g.compile().run(n)
     # independent reference: min || d + sum_i sum_j w_ij (R_i a_i)(k - j) ||
-    cols = []
-    for a, b in zip(a_list, plants, strict=True):
-        x = signal.lfilter(b, [1.0], a)
-        cols += [np.r_[np.zeros(j), x[: n - j]] for j in range(n_q)]
-    X = np.column_stack(cols)
-    w_ls = np.linalg.lstsq(X, -d, rcond=None)[0]
+    X, w_ls = joint_least_squares(a_list, d, plants, n_q)
     np.testing.assert_allclose(rec["p_theta"][-1], w_ls, atol=5e-3)
     e_ls = d + X @ w_ls
     tail = slice(n - 5000, n)
@@ -401,3 +419,106 @@ def test_watched_fitted_prior_weighs_each_band_by_its_share_and_bounds_the_diago
     sim.run(n - 1000 - M)
     P = sim.state("J")["P"]
     assert np.all(np.diag(P) <= blocks.joint.DIAG_GROWTH * np.diag(F0) * (1 + 1e-9))
+
+
+# -- the joint FxRLS stepped every D samples, its references computed where a step reads them
+
+
+def _closed_loop(a_list, d, plants, n_q, every, lam, p0, prior=2_000):
+    n, N = d.size, len(a_list)
+    kw = {"prior": prior} if p0 is None else {}
+    return joint_graph(
+        a_list, d, plants, n_q, np.ones(n), np.zeros(N * n_q), p0=p0, lam=lam, every=every, **kw
+    )
+
+
+def _problem(n, seed=11):
+    rng = np.random.default_rng(seed)
+    v = rng.standard_normal(n)
+    a0 = signal.lfilter([1.0], [1.0, -0.7], v)
+    a1 = signal.lfilter([1.0, 0.5], [1.0, 0.3], v) + 0.5 * rng.standard_normal(n)
+    plants = [np.array([0.0, 1.0, 0.4]), np.array([0.0, 0.6, -0.3])]
+    d = signal.lfilter([0.3, -0.8, 0.2, 0.1], [1.0, -0.2], v) + 1e-2 * rng.standard_normal(n)
+    return [a0, a1], d, plants
+
+
+def _reference(a_list, d, plants, n_q, every, lam, p0):
+    """The closed loop of the docstring, sample by sample: u_i(k) = theta_i^T a_i(k..), e(k) =
+    d(k) + sum_i (R_i u_i)(k); at k = 0 mod D: theta -= F phi e / (lam^D + phi^T F phi),
+    F <- (F - F phi phi^T F / (lam^D + phi^T F phi)) / lam^D."""
+    n, N = d.size, len(a_list)
+    xs = [signal.lfilter(b, [1.0], a) for a, b in zip(a_list, plants, strict=True)]
+    theta = np.zeros(N * n_q)
+    F = p0 * np.eye(N * n_q)
+    lamD = lam**every
+    u = np.zeros((N, n))
+    thetas = np.zeros((n, N * n_q))
+    e = np.zeros(n)
+
+    def past(x, k, j):
+        return x[k - j] if k - j >= 0 else 0.0
+
+    for k in range(n):
+        for i in range(N):
+            u[i, k] = sum(theta[i * n_q + j] * past(a_list[i], k, j) for j in range(n_q))
+        e[k] = d[k] + sum(
+            sum(plants[i][j] * past(u[i], k, j) for j in range(plants[i].size)) for i in range(N)
+        )
+        thetas[k] = theta
+        if k % every == 0:
+            phi = np.array([past(xs[i], k, j) for i in range(N) for j in range(n_q)])
+            Fphi = F @ phi
+            den = lamD + phi @ Fphi
+            theta = theta - Fphi * e[k] / den
+            F = (F - np.outer(Fphi, Fphi) / den) / lamD
+    return thetas, e
+
+
+@pytest.mark.parametrize("every", [1, 4, 7])
+def test_joint_controller_steps_every_d_samples_as_the_closed_form_loop(every):
+    n, n_q, lam, p0 = 3000, 2, 0.9995, 1e2
+    a_list, d, plants = _problem(n)
+    rec = _closed_loop(a_list, d, plants, n_q, every, lam, p0).compile().run(n)
+    thetas, e = _reference(a_list, d, plants, n_q, every, lam, p0)
+    np.testing.assert_allclose(rec["p_e"], e, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(rec["p_theta"], thetas, rtol=1e-7, atol=1e-10)
+    # the taps change only after a step sample (the theta output shows the taps in use)
+    changed = np.flatnonzero(np.any(np.diff(rec["p_theta"], axis=0) != 0.0, axis=1))
+    assert changed.size > 0 and np.all(changed % every == 0)
+
+
+def test_a_decimated_joint_controller_reaches_the_least_squares_optimum():
+    n, n_q, every = 40_000, 3, 16
+    a_list, d, plants = _problem(n, seed=3)
+    rec = _closed_loop(a_list, d, plants, n_q, every, 1.0, 1e3).compile().run(n)
+    X, w_ls = joint_least_squares(a_list, d, plants, n_q)
+    # 1/16 of the equations: the taps the coupled references hardly excite are less certain
+    # than with every sample, but the PES is the optimum's
+    np.testing.assert_allclose(rec["p_theta"][-1], w_ls, atol=5e-2)
+    tail = slice(n - 5000, n)
+    assert np.mean(rec["p_e"][tail] ** 2) < 1.05 * np.mean((d + X @ w_ls)[tail] ** 2)
+
+
+def test_a_decimated_fitted_prior_is_measured_at_the_step_samples():
+    n_q, every, M = 2, 4, 203  # ceil(203 / 4) = 51 step samples
+    n = 2000
+    a_list, d, plants = _problem(n)
+    sim = _closed_loop(a_list, d, plants, n_q, every, 1.0, None, prior=M).compile()
+    sim.run(51 * every - every + 1)  # through the 51st step sample, k = 200
+    xs = [signal.lfilter(b, [1.0], a) for a, b in zip(a_list, plants, strict=True)]
+    ks = np.arange(0, 51 * every, every)
+    Phi = np.column_stack(
+        [np.where(ks - j >= 0, x[np.maximum(ks - j, 0)], 0.0) for x in xs for j in range(n_q)]
+    )
+    C = Phi.T @ Phi
+    C_reg = C + blocks.joint.PRIOR_RIDGE * np.trace(C) / C.shape[0] * np.eye(C.shape[0])
+    np.testing.assert_allclose(sim.state("J")["P"], np.linalg.inv(C_reg), rtol=1e-8)
+    assert sim.state("J")["n_prior"][0] == 51
+    assert np.all(sim.state("J")["theta"] == 0.0)
+
+
+def test_every_is_checked():
+    with pytest.raises(ValueError, match="every"):
+        blocks.JointFxRLSController(2, 2, every=0)
+    with pytest.raises(ValueError, match="every"):
+        blocks.FIRReference(8, every=1.5)
