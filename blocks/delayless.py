@@ -27,6 +27,7 @@ from .supervision import (
     DEFAULT_WINDOW,
     adapting,
     adapting_bands,
+    band_watch_ports,
     supervise,
     supervise_bands,
     supervisor_parts,
@@ -417,11 +418,7 @@ class DelaylessRegionFxRLS(Block):
         inputs, outputs = _part_ports(n, model_inputs=True)
         if "sup_acc" in sup_state:
             self.update_kernel = _delayless_rls_update_bands
-            inputs += [
-                Port("bands", sup_state["sup_acc"].size, feedthrough=False),
-                Port("command", 1, feedthrough=False),
-                Port("region", 1, feedthrough=False),
-            ]
+            inputs += band_watch_ports(sup_state)
         super().__init__(
             inputs=inputs,
             outputs=outputs,

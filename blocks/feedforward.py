@@ -16,6 +16,7 @@ from .supervision import (
     DEFAULT_WINDOW,
     adapting,
     adapting_bands,
+    band_watch_ports,
     contribution,
     supervise,
     supervise_bands,
@@ -337,15 +338,7 @@ class FxRLSController(Block):
                 Port("e", 1, feedthrough=False),
                 Port("enable", 1, feedthrough=False),
                 Port("excited", 1, feedthrough=False),
-                *(
-                    [
-                        Port("bands", sup_state["sup_acc"].size, feedthrough=False),
-                        Port("command", 1, feedthrough=False),
-                        Port("region", 1, feedthrough=False),
-                    ]
-                    if watch
-                    else []
-                ),
+                *band_watch_ports(sup_state),
             ],
             outputs=[Port("u", 1), Port("theta", self.n_q)],
             params={

@@ -219,7 +219,8 @@ def _show_taps(th, n, out):
 
 @kernel
 def _joint_output(k, p, s, a, theta_init):
-    # once started, the theta outputs are written where theta changes (_joint_update)
+    # once started, the theta outputs are written where theta changes (_joint_update and the
+    # watch's reset), not at every sample
     nq = p.n_q[0]
     av = as_array(a, s.tmp_a)
     out = s.out
@@ -372,9 +373,8 @@ def _joint_update(k, p, s, a, x, e, enable, theta_init):
             for q in range(theta.shape[0]):
                 theta[q] = ti[q]
             started[0] = 1
-            s.shown[0] = 0
+            _show_taps(theta, n_reg, s.out)
         if k % p.every[0] == 0:
-            s.shown[0] = 0
             for i in range(n_reg):
                 phi[i * nq] = xv[i]
                 for j in range(1, nq):
@@ -383,14 +383,12 @@ def _joint_update(k, p, s, a, x, e, enable, theta_init):
                 _measure_prior(p, s, phi)
             else:
                 rls_step(theta, P, phi, -e, p.lam[0], s.trace_cap[0], Pphi)
+                _show_taps(theta, n_reg, s.out)
                 if p.band_ridge[0] == 1:
                     _bound_diagonal(s)
     for i in range(n_reg):
         row_push(al, ah, i, av[i])
         row_push(xl, xh, i, xv[i])
-    if s.shown[0] == 0 and started[0] > 0:
-        _show_taps(theta, n_reg, s.out)
-        s.shown[0] = 1
 
 
 ACTIVE, MUTED, OFF = 0, 1, 3
@@ -422,7 +420,7 @@ def _joint_update_watch(k, p, s, a, x, e, enable, theta_init, command, bands):
             theta, P = s.theta, s.P
             for q in range(theta.shape[0]):
                 theta[q] = 0.0
-            s.shown[0] = 0
+            _show_taps(theta, p.n_reg[0], s.out)
             if s.n_prior[0] >= p.prior[0] > 0:
                 F0 = s.Cxx
                 for q in range(P.shape[0]):
@@ -568,7 +566,6 @@ class JointFxRLSController(Block):
                 "Pphi": np.zeros(n),
                 "out": np.zeros(N + 2 * n),
                 "started": np.zeros(1, dtype=np.int64),
-                "shown": np.zeros(1, dtype=np.int64),
                 "tmp_a": np.zeros(1),
                 "tmp_theta": np.zeros(1),
                 "tmp_x": np.zeros(1),

@@ -88,7 +88,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import fail, finite_float, kernel, whole
+from .base import Port, fail, finite_float, kernel, whole
 
 LOG_SIZE = 32
 """Revert samples kept in ``sup_log``."""
@@ -141,6 +141,20 @@ def margin_ratio(owner, name: str, margin_db: float) -> float:
 IDLE, PENDING, PROBING, MUTED = 0, 1, 2, 3
 """``sup_probe[0]``: no probe; one asked for (the taps held until the region's slot); one
 running; muted by a :class:`~freqsep.blocks.PlantWatch` probe."""
+
+
+def band_watch_ports(sup_state: dict) -> list[Port]:
+    """The inputs a controller with the band watch (:func:`supervisor_parts` with ``bands > 0``)
+    adds for :func:`supervise_bands`: ``bands`` (every region's subband PES), ``command`` (a
+    :class:`~freqsep.blocks.PlantWatch`'s) and ``region`` (the scheduler's active region), all
+    without feedthrough; none without the band watch."""
+    if "sup_acc" not in sup_state:
+        return []
+    return [
+        Port("bands", sup_state["sup_acc"].size, feedthrough=False),
+        Port("command", 1, feedthrough=False),
+        Port("region", 1, feedthrough=False),
+    ]
 
 
 def supervisor_parts(
