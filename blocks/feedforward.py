@@ -113,6 +113,25 @@ def _xref_output(k, p, s, theta):
 
 
 @kernel
+def _xref_output_held(k, p, s, theta, hold):
+    # held: x = 0 and nothing kept; released: the lines restart from zero, as at sample 0
+    if hold > 0.5:
+        s.held[0] = 1
+        return (0.0,)
+    if s.held[0] == 1:
+        s.held[0] = 0
+        s.a_line[:] = 0.0
+        s.x_line[:] = 0.0
+    return _xref_output(k, p, s, theta)
+
+
+@kernel
+def _xref_update_held(k, p, s, a, theta, hold):
+    if s.held[0] == 0:
+        _xref_update(k, p, s, a, theta)
+
+
+@kernel
 def _xref_update(k, p, s, a, theta):
     verdict = s.pending[1]
     if verdict == 1.0:
@@ -141,8 +160,14 @@ class FilteredReference(Block):
     a_i(k-j)`` (an FIR, stable for any theta: the authors' MATLAB prototype does this); the
     README's "Safety" section compares the two on the robustness cases.
 
-    Ports: inputs ``a`` (a_i, no feedthrough), ``theta`` (width nA+nB+nM, feedthrough);
-    output ``x``.
+    ``hold=True`` adds an input ``hold`` for a reference that is not read for a while (the
+    joint phase, in which a :class:`~freqsep.blocks.JointFxRLSController` drives the plant
+    with its own references): while ``hold > 0.5`` the output is 0 and the block neither
+    filters nor keeps its lines; once released it starts again from zero lines, as at the
+    start of the run.
+
+    Ports: inputs ``a`` (a_i, no feedthrough), ``theta`` (width nA+nB+nM, feedthrough) and,
+    with ``hold=True``, ``hold`` (feedthrough); output ``x``.
     """
 
     output_kernel = _xref_output
@@ -156,11 +181,17 @@ class FilteredReference(Block):
         *,
         max_pole_radius: float = MAX_POLE_RADIUS,
         b_only: bool = False,
+        hold: bool = False,
         fs=None,
     ) -> None:
-        if not isinstance(b_only, (bool, np.bool_)):
-            raise fail(self, "b_only", "true or false", b_only)
+        for name, flag in (("b_only", b_only), ("hold", hold)):
+            if not isinstance(flag, (bool, np.bool_)):
+                raise fail(self, name, "true or false", flag)
         self.b_only = bool(b_only)
+        self.hold = bool(hold)
+        if self.hold:
+            self.output_kernel = _xref_output_held
+            self.update_kernel = _xref_update_held
         self.n_a = whole(self, "n_a", n_a, 1)
         self.n_b = whole(self, "n_b", n_b, 1)
         self.n_m = whole(self, "n_m", n_m, 1)
@@ -173,6 +204,7 @@ class FilteredReference(Block):
             inputs=[
                 Port("a", 1, feedthrough=False),
                 Port("theta", self.n_a + self.n_b + self.n_m),
+                *([Port("hold", 1)] if self.hold else []),
             ],
             outputs=[Port("x", 1)],
             state={
@@ -186,6 +218,7 @@ class FilteredReference(Block):
                 "work": np.zeros(self.n_a + 1),
                 "rejected": np.zeros(1, dtype=np.int64),
                 "pending": np.zeros(2),  # x(k) and the verdict on theta, output -> update
+                "held": np.zeros(1, dtype=np.int64),
             },
             params={
                 "radius": np.array([radius]),

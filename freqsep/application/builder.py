@@ -14,7 +14,8 @@ Blocks (names in the graph)::
                       (sequential schedule without supervisors: both filter only the
                       active region's band; tracking, or supervised: bank_u only)
     ident{i}          SubbandIdentifier (R_hat_i, M_i)
-    xref{i}           FilteredReference x_i = R_hat_i a_i
+    xref{i}           FilteredReference x_i = R_hat_i a_i (the joint tracking: held, x_i = 0,
+                      through the joint phase, whose band-watching followers read no x_i)
     scheduler         RegionScheduler (Algorithm 1; or the tracking schedule)
     level:{act}       AutoExcitation: the actuator's level from the measured PES (regions with
                       excitation = "auto"), fed by e_bands (Mux of every e_i)
@@ -316,11 +317,21 @@ def _add_region(
         ident = factories["identifier"](r, i, spec)
     else:
         ident = _rls_identifier(r, i, spec)
-    xref = _reference(factories, r, i, spec)
     if "controller" in factories:
         ctrl = factories["controller"](r, i, spec)
     else:
         ctrl = _rls_controller(r, i, spec)
+    # the joint tracking: from its start to the end of the run the joint controller drives the
+    # plant through its own references, and a band-watching follower reads no x_i
+    held = (
+        spec.schedule.joint_tracking
+        and "reference" not in factories
+        and ctrl.input("joint") is not None
+    )
+    if held:
+        xref = blocks.FilteredReference(r.n_a, r.n_b, r.n_m, hold=True)
+    else:
+        xref = _reference(factories, r, i, spec)
     if r.theta0_q is not None:
         _initial_taps(ctrl, r, i)
     idn, xrn, ctn = Names.identifier(i), Names.reference(i), Names.controller(i)
@@ -333,6 +344,8 @@ def _add_region(
     g.connect(f"scheduler.identify{i}", f"{idn}.enable")
     g.connect(f"bank_a.out{i}", f"{xrn}.a")
     g.connect(f"{idn}.theta", f"{xrn}.theta")
+    if held:
+        g.connect("scheduler.joint", f"{xrn}.hold")
     # a delayless controller's W^(i) filters the full-band a (no bank in the signal path)
     full = getattr(ctrl, "input_band", "subband") == "fullband"
     g.connect("a" if full else f"bank_a.out{i}", f"{ctn}.a")

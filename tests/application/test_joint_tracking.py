@@ -45,6 +45,8 @@ def test_the_builtin_run_tracks_jointly_to_the_end_of_the_run(builtin):
         # the automatic level varies: the cross-correlation model reads the excitation itself
         src, _ = _driver(g, f"xcorr{i}", "x")
         assert src.startswith("exc:")
+        # the regions' filtered references are held through the joint phase (no reader)
+        assert _driver(g, f"xref{i}", "hold") == ("scheduler", "joint")
 
 
 def test_tracking_regions_is_the_per_region_tracking(builtin):
@@ -54,6 +56,12 @@ def test_tracking_regions_is_the_per_region_tracking(builtin):
     # the cross-correlation model G_0 only for the identification check
     assert [c.dst for c in g.connections if c.src == "xcorr0"] == ["check0"]
     assert type(g.blocks["ctrl0"]).__name__ == "FxRLSController"
+    assert g.blocks["xref0"].input("hold") is None
+    # the optional finite joint phase: its followers supervise with x after it, not held
+    finite = builtin.with_(
+        schedule=dataclasses.replace(builtin.schedule, mode="sequential", joint_dwell=100_000)
+    )
+    assert frequency_separation(finite).graph.blocks["xref0"].input("hold") is None
 
 
 def test_the_tracking_key_is_checked(builtin):

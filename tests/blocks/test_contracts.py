@@ -67,6 +67,11 @@ def _supervised_inputs(seed):
     return {**_ctrl_inputs(seed), "excited": _EXCITED}
 
 
+# held in samples 100-149 (the release restarts the filter), and also at the checked sample
+_HELD = np.where((np.arange(N) >= 100) & (np.arange(N) < 150), 1.0, 0.0)
+_HELD_AT_M = _HELD.copy()
+_HELD_AT_M[M] = 1.0
+
 # -- identification, filtered reference, controller -------------------------------------------
 
 FEEDFORWARD_CASES = {
@@ -101,6 +106,16 @@ FEEDFORWARD_CASES = {
         lambda: blocks.FilteredReference(2, 3, 2),
         {"a": _x(N, 4), "theta": _stable_theta(2, 3, 2, 5)},
         None,
+        1,
+    ),
+    "filtered_reference_held": (
+        lambda: blocks.FilteredReference(2, 3, 2, hold=True),
+        {
+            "a": _x(N, 4),
+            "theta": _stable_theta(2, 3, 2, 5),
+            "hold": _HELD,
+        },
+        {"hold": _HELD_AT_M},
         1,
     ),
     "filtered_reference_b_only": (
