@@ -408,28 +408,39 @@ def _joint_output_watch(k, p, s, a, theta_init):
     return res
 
 
+@kernel(inline=False)
+def _watch_command(p, s, c):
+    """The PlantWatch's command ``c`` applied to the watch state (see
+    :class:`JointFxRLSController`). Compiled on its own and called only when the command or
+    the state asks for a change: inlined, it slowed every sample of the controller by about 80 ns
+    (measured in a graph of its own), though it runs only at a PlantWatch's command."""
+    if s.watch[0] == OFF:
+        return
+    if c == 1:
+        s.watch[0] = MUTED
+    elif (c == 2 or c == 3) and s.started[0] > 0:
+        # before its phase the regions' own controllers are reset (theta_init)
+        s.watch[0] = ACTIVE if c == 2 else OFF
+        theta, P = s.theta, s.P
+        for q in range(theta.shape[0]):
+            theta[q] = 0.0
+        _show_taps(theta, p.n_reg[0], s.out)
+        if s.n_prior[0] >= p.prior[0] > 0:
+            F0 = s.Cxx
+            for q in range(P.shape[0]):
+                for r in range(P.shape[1]):
+                    P[q, r] = F0[q, r]
+        else:
+            _fill_identity(P, s.p_init[0])
+    else:
+        s.watch[0] = ACTIVE
+
+
 @kernel
 def _joint_update_watch(k, p, s, a, x, e, enable, theta_init, command, bands):
     c = int(command + 0.5)
-    if s.watch[0] != OFF:
-        if c == 1:
-            s.watch[0] = MUTED
-        elif (c == 2 or c == 3) and s.started[0] > 0:
-            # before its phase the regions' own controllers are reset (theta_init)
-            s.watch[0] = ACTIVE if c == 2 else OFF
-            theta, P = s.theta, s.P
-            for q in range(theta.shape[0]):
-                theta[q] = 0.0
-            _show_taps(theta, p.n_reg[0], s.out)
-            if s.n_prior[0] >= p.prior[0] > 0:
-                F0 = s.Cxx
-                for q in range(P.shape[0]):
-                    for r in range(P.shape[1]):
-                        P[q, r] = F0[q, r]
-            else:
-                _fill_identity(P, s.p_init[0])
-        else:
-            s.watch[0] = ACTIVE
+    if c != 0 or s.watch[0] == MUTED:  # otherwise nothing changes: active stays, off stays
+        _watch_command(p, s, c)
     on = enable if s.watch[0] == ACTIVE else 0.0
     if on > 0.5 and s.n_prior[0] < p.prior[0]:
         bv = as_array(bands, s.tmp_b)
