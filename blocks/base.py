@@ -278,6 +278,13 @@ def finite_float(block: Any, name: str, value: Any) -> float:
     return v
 
 
+def flag(block: Any, name: str, value: Any) -> bool:
+    """A true-or-false parameter (``bool`` or ``numpy.bool_``), checked (errors name the block)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise fail(block, name, "true or false", value)
+    return bool(value)
+
+
 def whole(block: Any, name: str, value: Any, minimum: int = 0) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         if not (isinstance(value, float) and value.is_integer()):

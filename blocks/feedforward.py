@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Block, Port, fail, kernel, positive_float, whole
+from .base import Block, Port, fail, flag, kernel, positive_float, whole
 from .lines import line_push, line_state
 from .rls import rls_settings, rls_step
 from .supervision import (
@@ -184,11 +184,8 @@ class FilteredReference(Block):
         hold: bool = False,
         fs=None,
     ) -> None:
-        for name, flag in (("b_only", b_only), ("hold", hold)):
-            if not isinstance(flag, (bool, np.bool_)):
-                raise fail(self, name, "true or false", flag)
-        self.b_only = bool(b_only)
-        self.hold = bool(hold)
+        self.b_only = flag(self, "b_only", b_only)
+        self.hold = flag(self, "hold", hold)
         if self.hold:
             self.output_kernel = _xref_output_held
             self.update_kernel = _xref_update_held

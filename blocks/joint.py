@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Block, Port, fail, kernel, positive_float, whole
+from .base import Block, Port, flag, kernel, positive_float, whole
 from .feedforward import FxRLSController, _ctrl_update, _ctrl_update_bands
 from .lines import line_push, line_state, row_push
 from .rls import rls_settings, rls_step
@@ -520,9 +520,7 @@ class JointFxRLSController(Block):
         self.n_regions = whole(self, "n_regions", n_regions, 1)
         self.n_q = whole(self, "n_q", n_q, 1)
         self.every = whole(self, "every", every, 1)
-        if not isinstance(watched, (bool, np.bool_)):
-            raise fail(self, "watched", "true or false", watched)
-        self.watched = bool(watched)
+        self.watched = flag(self, "watched", watched)
         if self.watched:
             self.output_kernel = _joint_output_watch
             self.update_kernel = _joint_update_watch

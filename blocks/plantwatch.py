@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Block, Port, fail, kernel, whole
+from .base import Block, Port, flag, kernel, whole
 from .supervision import (
     DEFAULT_MARGIN_DB,
     DEFAULT_SPILL_MARGIN_DB,
@@ -149,8 +149,7 @@ class PlantWatch(Block):
         fs=None,
     ) -> None:
         n = whole(self, "n_bands", n_bands, 1)
-        if not isinstance(joint, (bool, np.bool_)):
-            raise fail(self, "joint", "true or false", joint)
+        joint = flag(self, "joint", joint)
         if joint:
             self.update_kernel = _watch_update_joint
         window = whole(self, "window", window, PROBE_SETTLE + 1)

@@ -323,15 +323,8 @@ def _add_region(
         ctrl = _rls_controller(r, i, spec)
     # the joint tracking: from its start to the end of the run the joint controller drives the
     # plant through its own references, and a band-watching follower reads no x_i
-    held = (
-        spec.schedule.joint_tracking
-        and "reference" not in factories
-        and ctrl.input("joint") is not None
-    )
-    if held:
-        xref = blocks.FilteredReference(r.n_a, r.n_b, r.n_m, hold=True)
-    else:
-        xref = _reference(factories, r, i, spec)
+    hold = spec.schedule.joint_tracking and ctrl.input("joint") is not None
+    xref = _reference(factories, r, i, spec, hold=hold)
     if r.theta0_q is not None:
         _initial_taps(ctrl, r, i)
     idn, xrn, ctn = Names.identifier(i), Names.reference(i), Names.controller(i)
@@ -344,7 +337,7 @@ def _add_region(
     g.connect(f"scheduler.identify{i}", f"{idn}.enable")
     g.connect(f"bank_a.out{i}", f"{xrn}.a")
     g.connect(f"{idn}.theta", f"{xrn}.theta")
-    if held:
+    if xref.input("hold") is not None:
         g.connect("scheduler.joint", f"{xrn}.hold")
     # a delayless controller's W^(i) filters the full-band a (no bank in the signal path)
     full = getattr(ctrl, "input_band", "subband") == "fullband"
@@ -433,10 +426,12 @@ def _wire_actuator_taps(g: Graph, act: str, mine: list[int]) -> None:
             g.connect(f"w:{act}", f"{Names.controller(i)}.w")
 
 
-def _reference(factories, r, i: int, spec: FreqSepSpec):
+def _reference(factories, r, i: int, spec: FreqSepSpec, hold: bool = False):
+    """Region i's filtered reference: the user's block, else a FilteredReference (``hold``: with
+    the input that holds it while nothing reads it)."""
     if "reference" in factories:
         return factories["reference"](r, i, spec)
-    return blocks.FilteredReference(r.n_a, r.n_b, r.n_m)
+    return blocks.FilteredReference(r.n_a, r.n_b, r.n_m, hold=hold)
 
 
 def _auto_level(spec: FreqSepSpec, act: str, c: int) -> blocks.AutoExcitation:
