@@ -270,14 +270,28 @@ def _delayless_rls_update(k, p, s, a, x, e, y, w, enable, excited):
 @kernel
 def _delayless_rls_update_bands(k, p, s, a, x, e, y, w, enable, excited, bands, command, region):
     # the band watch, its probes and the PlantWatch's command (a mute holds the coefficients:
-    # the taps come back as V c; a strike, counted in sup_events, resets them with the taps)
-    y_hat = _delayless_rls_step(p, s, x, e, y, w, adapting_bands(s, enable), excited)
+    # the taps come back as V c; a strike, counted in sup_events, resets them with the taps);
+    # no adaptation while the part's band holds almost none of the PES
+    adapt = adapting_bands(s, enable) and _band_holds_vibration(p, s)
+    y_hat = _delayless_rls_step(p, s, x, e, y, w, adapt, excited)
     events = s.sup_events[0]
     supervise_bands(k, p, s, e, y_hat, excited, bands, command, region)
     if s.sup_events[0] != events:
-        _follow_revert(s.theta, p.basis, s.coef, s.started)
+        _coefficients(s.coef, p.basis, s.theta)  # the covariance kept (see the class)
     line_push(s.a_line, s.a_head, a)
     line_push(s.x_line, s.x_head, x)
+
+
+@kernel
+def _band_holds_vibration(p, s):
+    """Whether the part's band held at least ``min_share`` of the PES power when it was last
+    measured without the part's control (the band watch's ``sup_ref``; True before any such
+    measurement)."""
+    ref = s.sup_ref
+    total = 0.0
+    for b in range(ref.shape[0]):
+        total += ref[b]
+    return not total > 0.0 or ref[p.sup_slot[0]] >= p.min_share[0] * total
 
 
 @kernel(inline=False)
@@ -322,6 +336,11 @@ def _follow_revert(theta, V, c, started):
     started[0] = 0
 
 
+MIN_BAND_SHARE = 1e-3
+"""A watched delayless part adapts only while its band holds at least this share of the PES
+power (measured without its control): such a band can gain at most 0.004 dB in total."""
+
+
 class DelaylessRegionFxRLS(Block):
     """Region ``i``'s part ``W^(i)`` of a delayless full-band feed-forward filter, adapted by
     filtered-x RLS in the region's band basis.
@@ -354,15 +373,27 @@ class DelaylessRegionFxRLS(Block):
     The covariance starts as ``P = p0 / p_x I`` at the first update, ``p_x = ||phi_i||^2 / L``
     there (so ``p0`` has no units), and its trace is bounded by ``trace_max / p_x``.
     Supervised as the NLMS part (:mod:`freqsep.blocks.supervision`); after a revert
-    the coefficients follow the reverted taps and the covariance starts again. The taps
+    the coefficients follow the reverted taps and (unwatched) the covariance starts again. The taps
     hold while ``excited`` is 1.0, as the NLMS part's. With ``supervisor_bands = N`` (the
     regions' count) and ``supervisor_slot = i`` the supervisor also watches every band for the
     part's spill and verifies a suspect window by a probe, as
     :class:`~freqsep.blocks.FxRLSController`'s (with ``supervisor_recheck``, its rechecks),
     and follows a
     :class:`~freqsep.blocks.PlantWatch`'s ``command`` (1 mutes the part: its taps zero, its
-    coefficients held; 2 resets it: taps and coefficients zero, the covariance starts again;
-    3 switches it off).
+    coefficients held; 2 resets it: taps and coefficients zero; 3 switches it off).
+
+    Watched, the part also keeps its covariance through a revert (the coefficients follow the
+    reverted taps; unwatched, the covariance starts again), and it does not adapt while its
+    band held less than ``min_band_share`` (:data:`MIN_BAND_SHARE`) of all bands' PES power
+    when last measured without its control (the band watch's reference, taken in every window
+    its taps stay zero and at each probe). Both stop what the compare study's runs showed:
+    a part in a band without vibration (a regressor ``x_i`` near zero, so a huge start
+    covariance ``p0 / p_x``) fitted noise with taps of norm up to 1e5, whose leakage through
+    the basis's stopband raised the whole PES 30-fold (rms) for thousands of samples; and a
+    fresh covariance after a revert re-diverged within a few hundred samples, so a part
+    collected its strikes and was switched off. (The first happens unwatched too, where the
+    part measures no band powers and is not gated: the README, "The delayless subband
+    controller".)
 
     Ports: as :class:`DelaylessRegionController` (``a`` full band, ``x``, ``e``, ``enable``,
     ``excited``; outputs ``u``, ``theta`` = ``W^(i)(k-1)``), and, no feedthrough, ``y``
@@ -395,9 +426,13 @@ class DelaylessRegionFxRLS(Block):
         supervisor_slot: int = 0,
         supervisor_spill_margin_db: float = DEFAULT_SPILL_MARGIN_DB,
         supervisor_recheck: int = 0,
+        min_band_share: float = MIN_BAND_SHARE,
         fs=None,
     ) -> None:
         V = _orthonormal_basis(self, basis)
+        min_band_share = finite_float(self, "min_band_share", min_band_share)
+        if not 0.0 <= min_band_share < 1.0:
+            raise fail(self, "min_band_share", "a share in [0, 1)", min_band_share)
         n, m = V.shape
         self.n_taps = n
         lam, p0, tmax = rls_settings(self, lam, p0, trace_max)
@@ -428,6 +463,7 @@ class DelaylessRegionFxRLS(Block):
                 "p0": np.array([p0]),
                 "trace_max": np.array([tmax]),
                 "every": np.array([every], dtype=np.int64),
+                "min_share": np.array([min_band_share]),
                 **sup_params,
             },
             state={

@@ -61,11 +61,12 @@ DEFAULT_LAM = 0.9999
 DEFAULT_P0 = 100.0
 """Initial covariance of a region part's RLS, in units of the inverse regressor power."""
 
-DEFAULT_WATCH = False
-"""Whether the region parts take FREQ_SEPA's band watch, probes, rechecks and PlantWatch. Off
-by default: on the compare study's cases it cost 0.1-7 dB (a part switched off for its spill
-into a band holding 1-5 % of the PES, resets that re-adapted worse) while it made the drifting
-peak safe (see the README, "The delayless subband controller")."""
+DEFAULT_WATCH = True
+"""Whether the region parts take FREQ_SEPA's band watch, probes, rechecks and PlantWatch: on by
+default, since unwatched the drifting peak ends worse than no control (-1.01 dB on the
+authors' models); watched it ends at 0.00 dB (the PlantWatch switches the parts off) and the
+stationary cases cost 0.1-1.4 dB, mostly the rechecks' probes (see the README, "The delayless
+subband controller")."""
 
 DEFAULT_RECHECK = 16
 """With ``watch``: good supervision windows after which a region part's supervisor probes

@@ -51,8 +51,9 @@ def test_spec_keeps_the_identification_and_takes_the_tracking_schedule():
 
 def test_every_region_part_filters_the_fullband_accelerometer():
     spec = default_config().spec
-    dl = frequency_separation(delayless_spec(spec, taps=16))
+    dl = frequency_separation(delayless_spec(spec, taps=16, watch=False))
     watched = frequency_separation(delayless_spec(spec, taps=16, watch=True))
+    assert "plant_watch" in frequency_separation(delayless_spec(spec, taps=16)).graph.blocks
     plain = frequency_separation(spec)
     acts = spec.actuator_names
     ract = spec.region_actuator_index()
@@ -73,7 +74,7 @@ def test_every_region_part_filters_the_fullband_accelerometer():
         assert _drivers(dl.graph, f"ctrl{i}", "y") == [(f"yref{i}", "x")]
         # ... and the sum of its actuator's parts
         assert _drivers(dl.graph, f"ctrl{i}", "w") == [(f"w:{act}", "out")]
-        # by default no band watch; with watch = True the band watch, its rechecks and the
+        # unwatched no band watch; with watch = True the band watch, its rechecks and the
         # PlantWatch, as FREQ_SEPA's supervised controllers
         assert ctrl.input("bands") is None and "plant_watch" not in dl.graph.blocks
         assert _drivers(watched.graph, f"ctrl{i}", "bands") == [("e_bands", "out")]

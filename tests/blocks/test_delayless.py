@@ -162,15 +162,18 @@ def test_rls_block_contract(check_contract):
     )
 
 
-def _rls_reference(V, a, x, e, y, w, enable, excited, lam, p0, every, trace_max, restart=-1):
+def _rls_reference(
+    V, a, x, e, y, w, enable, excited, lam, p0, every, trace_max, restart=-1, keep_p=False
+):
     """The docstring's equations, sample by sample (rls_step written out in NumPy); at the end
-    of sample ``restart`` the coefficients go to zero and the covariance starts again."""
+    of sample ``restart`` the coefficients go to zero and the covariance starts again (or,
+    with ``keep_p``, stays as it is)."""
     L, m = V.shape
     c, P, cap = np.zeros(m), None, None
     u, taps, count = np.zeros(a.size), np.zeros((a.size, L)), 0
     for k in range(a.size):
         if k == restart + 1:
-            c, P = np.zeros(m), None
+            c, P = np.zeros(m), (P if keep_p else None)
         W = V @ c
         past = np.array([a[k - j] if k - j >= 0 else 0.0 for j in range(L)])
         u[k] = W @ past
@@ -236,14 +239,17 @@ def test_rls_arguments_are_checked_by_name():
         blocks.DelaylessRegionFxRLS(np.eye(3), lam=1.5)
     with pytest.raises(BlockError, match="'every'"):
         blocks.DelaylessRegionFxRLS(np.eye(3), every=0)
+    with pytest.raises(BlockError, match="'min_band_share'"):
+        blocks.DelaylessRegionFxRLS(np.eye(3), min_band_share=1.0)
 
 
 def test_rls_watched_part_follows_the_plant_watch(run_block):
     """A watched part (supervisor_bands = 2): a PlantWatch mute (command 1 over [1000, 1500))
     outputs zero and holds the coefficients from the sample after the command (no
     feedthrough), a reset (command 2 at 1500, the sample after the probe) zeroes taps and
-    coefficients and the covariance starts again. Against the documented equations with the
-    muted samples not adapting and a restart at 1500 (no window ends within the run)."""
+    coefficients and keeps the covariance. Against the documented equations with the muted
+    samples not adapting and a restart of the coefficients at 1500 (no window ends within the
+    run)."""
     n, L, m = 2600, 5, 3
     V = _orthonormal(L, m, 6)
     a, x, e, y = _x(n, 7), _x(n, 8), _x(n, 9), _x(n, 10)
@@ -262,13 +268,53 @@ def test_rls_watched_part_follows_the_plant_watch(run_block):
     out = run_block(block, {**ins, "bands": bands, "command": command, "region": done}, n)
     held = enable.copy()
     held[1001:1501] = 0.0
-    u, taps = _rls_reference(V, a, x, e, y, w, held, excited, 0.97, 10.0, 1, 50.0, restart=1500)
+    u, taps = _rls_reference(
+        V, a, x, e, y, w, held, excited, 0.97, 10.0, 1, 50.0, restart=1500, keep_p=True
+    )
     muted = np.zeros(n, dtype=bool)
     muted[1001:1501] = True
     assert np.all(out["u"][muted] == 0.0) and np.all(out["theta"][muted] == 0.0)
     np.testing.assert_allclose(out["theta"][~muted], taps[~muted], rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(out["u"][~muted], u[~muted], rtol=1e-9, atol=1e-9)
     assert np.all(out["theta"][1501] == 0.0) and np.any(out["theta"][1600] != 0.0)
+
+
+@pytest.mark.parametrize("share", [1e-2, 1e-5])
+def test_rls_watched_part_adapts_only_where_its_band_holds_vibration(run_block, share):
+    """A watched part measures every band's PES in its first window (enable off, taps zero);
+    its own band (slot 1) holding ``share`` of the total: above MIN_BAND_SHARE it adapts from
+    the next window on (its taps move at once), below it its taps stay zero for the rest of
+    the run (each window with them zero measures the bands again: the share stays below)."""
+    n, w, L = 6_000, 1_200, 4
+    rng = np.random.default_rng(21)
+    bands = rng.standard_normal((n, 2)) * np.array([1.0, np.sqrt(share)])
+    enable = (np.arange(n) >= w).astype(float)
+    block = blocks.DelaylessRegionFxRLS(
+        _orthonormal(L, 3, 0),
+        lam=0.99,
+        every=1,
+        supervisor_window=w,
+        supervisor_bands=2,
+        supervisor_slot=1,
+    )
+    ins = {
+        "a": rng.standard_normal(n),
+        "x": rng.standard_normal(n),
+        "e": bands[:, 1],
+        "y": np.zeros(n),
+        "w": np.zeros((n, L)),
+        "enable": enable,
+        "excited": np.zeros(n),
+        "bands": bands,
+        "command": np.zeros(n),
+        "region": np.full(n, 2.0),
+    }
+    theta = run_block(block, ins, n)["theta"]
+    assert np.all(theta[: w + 1] == 0.0)
+    if share < blocks.delayless.MIN_BAND_SHARE:
+        assert np.all(theta == 0.0)
+    else:
+        assert np.all(np.any(theta[w + 2 : w + 1_000] != 0.0, axis=1))
 
 
 def test_rls_watched_part_contract(check_contract):
