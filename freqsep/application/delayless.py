@@ -65,7 +65,7 @@ DEFAULT_WATCH = True
 """Whether the region parts take FREQ_SEPA's band watch, probes, rechecks and PlantWatch: on by
 default, since unwatched the drifting peak ends worse than no control (-1.01 dB on the
 authors' models); watched it ends at 0.00 dB (the PlantWatch switches the parts off) and the
-stationary cases cost 0.1-1.4 dB, mostly the rechecks' probes (see the README, "The delayless
+stationary cases cost 0.1-2.8 dB, mostly the rechecks' probes (see the README, "The delayless
 subband controller")."""
 
 DEFAULT_RECHECK = 16

@@ -18,9 +18,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
-def drift_config():
-    path = ROOT / rb.PAPER_MODELS
-    assert path.is_file(), f"the authors' Model.mat is missing at {path} (../shared/data/aafc)"
+def drift_config(model_mat):  # model_mat: fails loudly when ../shared lacks Model.mat
     table = rb.case_table("drift", "paper", 0, root=ROOT, overrides=rb.ROBUST_DEFAULT)
     return from_table(table, base=ROOT, source="<drift>")
 

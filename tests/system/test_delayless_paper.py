@@ -35,10 +35,10 @@ def paper_run(model_mat):
 def test_delayless_beats_the_subband_structure_and_nears_its_own_bound(paper_run):
     """Measured 2026-12-18 on 2.2e6 samples (unwatched, then the default): +8.61 dB against the
     structure bound 5.43, its own structure's bound 9.45 and the full-band 64-tap bound 10.47;
-    watched (the default since 2026-12-24): +8.46 dB. Here (800,000
-    samples): at least 2.5 dB above the subband structure's bound, at least 85 % of its own
-    structure's bound, every band better than no control, and at most a quarter of the
-    per-sample cost of a full-band RLS would need (3 us against 23.5 on this machine)."""
+    watched (the default since 2026-12-24): +8.46 dB. Here (800,000 samples): at least 2.5 dB
+    above the subband structure's bound, at least 85 % of its own structure's bound, every band
+    better than no control, and converged within three quarters of the run. (Its cost against
+    full-band FxRLS is measured by ``freqsep compare``, not here: 47 % of it on 2026-12-24.)"""
     row, mapped = paper_run
     total, bounds = row["attenuation_db"]["total"], row["bounds_db"]
     assert total >= bounds["structure"] + 2.5, row
