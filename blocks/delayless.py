@@ -17,7 +17,7 @@ from .base import (
     whole,
 )
 from .fxnlms import fir_on_line_output
-from .lines import line_push, line_state
+from .lines import line_dot, line_push, line_state
 from .rls import rls_settings, rls_step
 from .supervision import (
     DEFAULT_MARGIN_DB,
@@ -35,11 +35,12 @@ from .supervision import (
 
 
 @kernel(inline=False)
-def _project(theta, basis, coef):
+def _project(theta, basis, basis_t, coef):
     """``theta = V V' theta``: the taps' component in the span of the orthonormal columns of
-    ``V`` (the region's band), the rest dropped. Called once per ``project_every`` samples."""
+    ``V`` (the region's band; ``basis_t = V'``), the rest dropped. Called once per
+    ``project_every`` samples."""
     _coefficients(coef, basis, theta)
-    _taps_from_coefficients(theta, basis, coef)
+    _taps_from_coefficients(theta, basis_t, coef)
 
 
 @kernel
@@ -62,7 +63,7 @@ def _delayless_update(k, p, s, a, x, e, enable, excited):
             s.count[0] += 1
             if s.count[0] >= p.project_every[0]:
                 s.count[0] = 0
-                _project(theta, p.basis, s.coef)
+                _project(theta, p.basis, p.basis_t, s.coef)
     supervise(k, p, s, e, y_hat, excited)
     line_push(al, ah, a)
     line_push(xl, xh, x)
@@ -207,6 +208,7 @@ class DelaylessRegionController(Block):
                 "leak": np.array([leak]),
                 "delta": np.array([delta]),
                 "basis": np.ascontiguousarray(V),
+                "basis_t": np.ascontiguousarray(V.T),
                 "project_every": np.array([every], dtype=np.int64),
                 **sup_params,
             },
@@ -228,32 +230,42 @@ def _delayless_rls_step(p, s, x, e, y, w, adapt, excited):
     theta, xl, xh = s.theta, s.x_line, s.x_head
     V, c, z = p.basis, s.coef, s.z
     n, m = V.shape
-    y_hat = theta[0] * x
-    y_all = w[0] * x
-    nrm = x * x
-    for j in range(1, n):
-        xj = xl[np.uint64(xh[0] + j - 1)]
-        y_hat += theta[j] * xj
-        y_all += w[j] * xj
-        nrm += xj * xj
+    y_hat = line_dot(theta, x, xl, xh)
     if adapt and excited < 0.5:
         s.count[0] += 1
         if s.count[0] >= p.every[0]:
             s.count[0] = 0
             if s.started[0] == 0:
+                nrm = x * x
+                for j in range(1, n):
+                    xj = xl[np.uint64(xh[0] + j - 1)]
+                    nrm += xj * xj
                 _start_covariance(s.P, s.cap, p.p0[0], p.trace_max[0], nrm / n)
                 s.started[0] = 1
-            for col in range(m):
-                acc = V[0, col] * x
-                for j in range(1, n):
-                    acc += V[j, col] * xl[np.uint64(xh[0] + j - 1)]
-                z[col] = acc
             # the modified filtered-x error: what e_i would be had the actuator's current
             # taps always been in use, e_i - R_hat_i H_i u_act + W_act' phi_i (an exact
             # regression in c when R_hat_i = R): no delay between a tap change and its error
+            y_all = w[0] * x
+            for j in range(1, n):
+                y_all += w[j] * xl[np.uint64(xh[0] + j - 1)]
+            _band_regressor(V, x, xl, xh, z)
             rls_step(c, s.P, z, y - e - y_all, p.lam[0], s.cap[0], s.Pz)
-            _taps_from_coefficients(theta, V, c)
+            _taps_from_coefficients(theta, p.basis_t, c)
     return y_hat
+
+
+@kernel(inline=False)
+def _band_regressor(V, x, xl, xh, z):
+    """``z = V' phi``, ``phi = [x(k), x(k-1), ...]`` (the past samples in the line): each
+    ``z_col`` summed in the order of the taps, all columns at once (no reduction in the inner
+    loop, so m chains of multiply-adds run side by side, not one after the other)."""
+    n, m = V.shape
+    for col in range(m):
+        z[col] = V[0, col] * x
+    for j in range(1, n):
+        xj = xl[np.uint64(xh[0] + j - 1)]
+        for col in range(m):
+            z[col] += V[j, col] * xj
 
 
 @kernel
@@ -318,14 +330,17 @@ def _coefficients(c, V, theta):
 
 
 @kernel(inline=False)
-def _taps_from_coefficients(theta, V, c):
-    """``theta = V c``."""
-    n, m = V.shape
+def _taps_from_coefficients(theta, Vt, c):
+    """``theta = V c`` from ``Vt = V'`` (``m x L``, contiguous rows): each tap summed in the
+    order of the columns, all taps at once (the inner loop, over the taps, has no
+    reduction)."""
+    m, n = Vt.shape
     for j in range(n):
-        acc = 0.0
-        for col in range(m):
-            acc += V[j, col] * c[col]
-        theta[j] = acc
+        theta[j] = 0.0
+    for col in range(m):
+        cc = c[col]
+        for j in range(n):
+            theta[j] += Vt[col, j] * cc
 
 
 @kernel(inline=False)
@@ -459,6 +474,7 @@ class DelaylessRegionFxRLS(Block):
             outputs=outputs,
             params={
                 "basis": V,
+                "basis_t": np.ascontiguousarray(V.T),
                 "lam": np.array([lam]),
                 "p0": np.array([p0]),
                 "trace_max": np.array([tmax]),

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Block, Port, fail, float_array, kernel, nlms_step_size, positive_float, whole
-from .lines import line_push, line_state
+from .lines import line_dot, line_push, line_state
 from .supervision import (
     DEFAULT_MARGIN_DB,
     DEFAULT_MAX_STRIKES,
@@ -23,13 +23,10 @@ from .supervision import (
 def fir_on_line_output(k, p, s, a):
     """``u = theta' [a(k), a(k-1), ...]`` (the past samples in ``s.a_line``) and ``theta``
     copied to the output ``s.theta_out``: the output of an FIR controller whose taps adapt."""
-    theta, al, ah, out = s.theta, s.a_line, s.a_head, s.theta_out
-    acc = theta[0] * a
-    for j in range(1, theta.shape[0]):
-        acc += theta[j] * al[np.uint64(ah[0] + j - 1)]
+    theta, out = s.theta, s.theta_out
     for j in range(theta.shape[0]):
         out[j] = theta[j]
-    return (acc, out)
+    return (line_dot(theta, a, s.a_line, s.a_head), out)
 
 
 @kernel

@@ -19,7 +19,7 @@ import numpy as np
 
 from .base import Block, Port, flag, kernel, positive_float, whole
 from .feedforward import FxRLSController, _ctrl_update, _ctrl_update_bands
-from .lines import line_push, line_state, row_push
+from .lines import line_dot, line_push, line_state, row_push
 from .rls import rls_settings, rls_step
 from .values import as_array
 
@@ -131,26 +131,7 @@ class CrossCorrelationIdentifier(Block):
 def _fxref_output(k, p, s, a, g, enable):
     if enable <= 0.5 or (k + p.span[0] - 1) % p.every[0] >= p.span[0]:
         return (0.0,)
-    G = as_array(g, s.tmp)
-    line, h = s.a_line, s.a_head[0] - 1  # line[h + j] = a(k - j), j >= 1
-    # four partial sums (taps j = 1 + 4 m + r): four independent chains of multiply-adds
-    # instead of one, which is the latency of a 128-tap sum divided by about four
-    T = G.shape[0]
-    acc0 = G[0] * a
-    acc1 = 0.0
-    acc2 = 0.0
-    acc3 = 0.0
-    j = 1
-    while j + 3 < T:
-        acc0 += G[j] * line[np.uint64(h + j)]
-        acc1 += G[j + 1] * line[np.uint64(h + j + 1)]
-        acc2 += G[j + 2] * line[np.uint64(h + j + 2)]
-        acc3 += G[j + 3] * line[np.uint64(h + j + 3)]
-        j += 4
-    while j < T:
-        acc0 += G[j] * line[np.uint64(h + j)]
-        j += 1
-    return ((acc0 + acc1) + (acc2 + acc3),)
+    return (line_dot(as_array(g, s.tmp), a, s.a_line, s.a_head),)
 
 
 @kernel

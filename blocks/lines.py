@@ -38,3 +38,28 @@ def row_push(lines, heads, i, x):
     lines[np.uint64(i), np.uint64(h)] = x
     lines[np.uint64(i), np.uint64(h + n)] = x
     heads[i] = h
+
+
+@kernel
+def line_dot(c, x, line, head):
+    """``c' [x(k), x(k-1), ..., x(k-T+1)]`` (``T = len(c)``, ``x`` the current sample, the
+    past ones in the line) in four partial sums, taps ``j = 1 + 4 m + r`` in sum ``r``: four
+    independent chains of multiply-adds instead of one, about a quarter of the latency of a
+    long sum, which otherwise bounds the graph loop."""
+    h = head[0] - 1  # line[h + j] = x(k - j), j >= 1
+    T = c.shape[0]
+    acc0 = c[0] * x
+    acc1 = 0.0
+    acc2 = 0.0
+    acc3 = 0.0
+    j = 1
+    while j + 3 < T:
+        acc0 += c[j] * line[np.uint64(h + j)]
+        acc1 += c[j + 1] * line[np.uint64(h + j + 1)]
+        acc2 += c[j + 2] * line[np.uint64(h + j + 2)]
+        acc3 += c[j + 3] * line[np.uint64(h + j + 3)]
+        j += 4
+    while j < T:
+        acc0 += c[j] * line[np.uint64(h + j)]
+        j += 1
+    return (acc0 + acc1) + (acc2 + acc3)

@@ -268,7 +268,7 @@ def frequency_separation(
                 g.connect("scheduler.region", f"bank_u:{act}.select")
         for j, i in enumerate(mine):
             check = checked and _white_with_unit_sequence(g.blocks[f"exc:{act}"])
-            _add_region(g, spec, i, act, j, delay, factories, H[i], edges[i] if check else None)
+            _add_region(g, spec, i, act, j, delay, factories, H[mine], edges[i] if check else None)
             g.connect(f"joint.u{i}" if joint else f"{Names.controller(i)}.u", f"u:{act}.in{j + 1}")
         _wire_actuator_taps(g, act, mine)
     _wire_plant_watch(g, spec)
@@ -309,7 +309,7 @@ def _add_region(
     j: int,
     delay: int,
     factories,
-    h: np.ndarray,
+    act_filters: np.ndarray,
     check_band: tuple[float, float] | None = None,
 ):
     r = spec.regions[i]
@@ -373,10 +373,14 @@ def _add_region(
         g.connect("scheduler.region", f"{ctn}.region")
     if ctrl.input("y") is not None:
         # the model's estimate of the actuator's contribution to e_i: R_hat_i H_i u_act
-        g.add(f"bank_y{i}", blocks.FIRBank(h[None, :]))
-        g.connect(f"u:{act}", f"bank_y{i}.in")
+        # one bank per actuator (its regions' rows, filtered side by side), made with the
+        # actuator's first region
+        bank = f"bank_y:{act}"
+        if bank not in g.blocks:
+            g.add(bank, blocks.FIRBank(act_filters))
+            g.connect(f"u:{act}", f"{bank}.in")
         g.add(f"yref{i}", _reference(factories, r, i, spec))
-        g.connect(f"bank_y{i}.out0", f"yref{i}.a")
+        g.connect(f"{bank}.out{j}", f"yref{i}.a")
         g.connect(f"{idn}.theta", f"yref{i}.theta")
         g.connect(f"yref{i}", f"{ctn}.y")
 

@@ -68,8 +68,13 @@ def test_every_region_part_filters_the_fullband_accelerometer():
         assert _drivers(dl.graph, f"ctrl{i}", "e") == [("bank_e", f"out{i}")]
         # ... the model's estimate of its actuator's contribution, R_hat_i H_i u_act ...
         act = acts[ract[i]]
-        assert _drivers(dl.graph, f"bank_y{i}", "in") == [(f"u:{act}", "out")]
-        assert _drivers(dl.graph, f"yref{i}", "a") == [(f"bank_y{i}", "out0")]
+        mine = [r for r in range(len(spec.regions)) if ract[r] == ract[i]]
+        bank_y = dl.graph.blocks[f"bank_y:{act}"]
+        np.testing.assert_array_equal(
+            bank_y.params["taps"], dl.filters[mine]
+        )  # the actuator's regions' filters, side by side
+        assert _drivers(dl.graph, f"bank_y:{act}", "in") == [(f"u:{act}", "out")]
+        assert _drivers(dl.graph, f"yref{i}", "a") == [(f"bank_y:{act}", f"out{mine.index(i)}")]
         assert _drivers(dl.graph, f"yref{i}", "theta") == [(f"ident{i}", "theta")]
         assert _drivers(dl.graph, f"ctrl{i}", "y") == [(f"yref{i}", "x")]
         # ... and the sum of its actuator's parts
