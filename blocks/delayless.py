@@ -412,7 +412,7 @@ class DelaylessRegionFxRLS(Block):
 
     Ports: as :class:`DelaylessRegionController` (``a`` full band, ``x``, ``e``, ``enable``,
     ``excited``; outputs ``u``, ``theta`` = ``W^(i)(k-1)``), and, no feedthrough, ``y``
-    (``y_i``; the builder adds ``bank_y{i}`` and ``yref{i}`` to compute it) and ``w``
+    (``y_i``; the builder's ``yref{i}`` computes it on every band of ``bank_u:{act}``) and ``w``
     (``W_act(k-1)``, width ``L``; the builder's ``w:{act}`` sums the parts' ``theta``);
     with ``supervisor_bands = N`` also ``bands`` (width N: every region's subband PES),
     ``command`` and ``region`` (as :class:`~freqsep.blocks.FxRLSController`'s).

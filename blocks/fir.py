@@ -141,6 +141,22 @@ def _bank_select_output(k, p, s, u, sel):
 
 
 @kernel
+def _bank_select_every_output(k, p, s, u, sel):
+    # every band into s.every (outputs band{m}), and the selected band alone (outputs out{m}):
+    # the same row sums as the plain bank and as the selecting one, bit for bit
+    H, rows, every, y = p.taps, p.rows, s.every, s.out
+    B = H.shape[0]
+    _bank_all(H, s.line, s.head[0], u, every)
+    for m in range(B):
+        y[m] = 0.0
+        y[B + m] = every[m]
+    i = int(sel)
+    if 0 <= i < rows.shape[0] and rows[i] >= 0:
+        y[rows[i]] = every[rows[i]]
+    return (y,)
+
+
+@kernel
 def _select_update(k, p, s, u, sel):
     line_push(s.line, s.head, u)
 
@@ -156,10 +172,14 @@ class FIRBank(Block):
     With ``select`` (a sequence: index -> band row, or -1) the bank gets a second input
     ``select`` (feedthrough) and filters only band ``select[int(select_input)]``, the others
     giving 0 (index outside the sequence or row -1: all 0): one band's cost per sample, for
-    banks whose outputs are only used one at a time (FREQ_SEPA's active region).
+    banks whose outputs are only used one at a time (FREQ_SEPA's active region). With
+    ``select`` and ``every_band=True`` it also has outputs ``band0`` .. ``band{B-1}``, every band
+    at every sample: one bank for consumers of the selected band and consumers of all of them.
     """
 
-    def __init__(self, taps, *, vector: bool = False, select=None, fs=None) -> None:
+    def __init__(
+        self, taps, *, vector: bool = False, select=None, every_band: bool = False, fs=None
+    ) -> None:
         H = float_array(self, "taps", taps, ndim=2)
         if H.shape[0] < 1 or H.shape[1] < 1:
             raise fail(self, "taps", "an array of shape (bands, length)", H.shape)
@@ -177,12 +197,22 @@ class FIRBank(Block):
             self.output_kernel, self.update_kernel = _bank_select_output, _select_update
             inputs.append(Port("select", 1))
             inputs[0] = Port("in", 1)
+        elif every_band:
+            raise fail(self, "every_band", "True only with select", every_band)
+        if every_band and vector:
+            raise fail(self, "every_band", "False with vector=True", every_band)
         B = H.shape[0]
         # packed slicing turns a single band's 1-element buffer into the float a width-1 port needs
         self.packed_outputs = not vector or B == 1
         outputs = [Port("out", B)] if vector else [Port(f"out{m}", 1) for m in range(B)]
         state = _line_state(H.shape[1])
         state["out"] = np.zeros(B)
+        if every_band:
+            self.output_kernel = _bank_select_every_output
+            outputs += [Port(f"band{m}", 1) for m in range(B)]
+            state["out"] = np.zeros(2 * B)
+            state["every"] = np.zeros(B)
+            self.packed_outputs = True
         super().__init__(
             inputs=inputs,
             outputs=outputs,

@@ -12,7 +12,9 @@ Blocks (names in the graph)::
     bank_e            FIRBank on e                                     -> e_i
     bank_u:{act}      FIRBank on u_act (rows of the actuator's regions) -> u_i
                       (sequential schedule without supervisors: both filter only the
-                      active region's band; tracking, or supervised: bank_u only)
+                      active region's band; tracking, or supervised: bank_u only; with
+                      controllers that read a model input y, such as the delayless parts,
+                      bank_u also outputs every band at every sample, band{j}, for yref{i})
     ident{i}          SubbandIdentifier (R_hat_i, M_i)
     xref{i}           FilteredReference x_i = R_hat_i a_i (the joint tracking: held, x_i = 0,
                       through the joint phase, whose band-watching followers read no x_i)
@@ -260,15 +262,21 @@ def frequency_separation(
         g.add(f"R:{act}", lti.plant_block(spec.actuators[act], spec.fs))
         g.connect(f"u:{act}", f"R:{act}")
         e_inputs.append(f"R:{act}")
+        ctrls = {i: _controller(factories, spec.regions[i], i, spec) for i in mine}
         if mine:
             rows = [mine.index(r) if r in mine else -1 for r in range(n_reg)]
-            g.add(f"bank_u:{act}", blocks.FIRBank(H[mine], select=rows if one_at_a_time else None))
+            # controllers with a model input y read every band of u_act (one bank for both)
+            every = one_at_a_time and any(c.input("y") is not None for c in ctrls.values())
+            g.add(
+                f"bank_u:{act}",
+                blocks.FIRBank(H[mine], select=rows if one_at_a_time else None, every_band=every),
+            )
             g.connect(f"u:{act}", f"bank_u:{act}.in")
             if one_at_a_time:
                 g.connect("scheduler.region", f"bank_u:{act}.select")
         for j, i in enumerate(mine):
             check = checked and _white_with_unit_sequence(g.blocks[f"exc:{act}"])
-            _add_region(g, spec, i, act, j, delay, factories, H[mine], edges[i] if check else None)
+            _add_region(g, spec, i, act, j, delay, factories, ctrls[i], edges[i] if check else None)
             g.connect(f"joint.u{i}" if joint else f"{Names.controller(i)}.u", f"u:{act}.in{j + 1}")
         _wire_actuator_taps(g, act, mine)
     _wire_plant_watch(g, spec)
@@ -309,7 +317,7 @@ def _add_region(
     j: int,
     delay: int,
     factories,
-    act_filters: np.ndarray,
+    ctrl,
     check_band: tuple[float, float] | None = None,
 ):
     r = spec.regions[i]
@@ -317,10 +325,6 @@ def _add_region(
         ident = factories["identifier"](r, i, spec)
     else:
         ident = _rls_identifier(r, i, spec)
-    if "controller" in factories:
-        ctrl = factories["controller"](r, i, spec)
-    else:
-        ctrl = _rls_controller(r, i, spec)
     # the joint tracking: from its start to the end of the run the joint controller drives the
     # plant through its own references, and a band-watching follower reads no x_i
     hold = spec.schedule.joint_tracking and ctrl.input("joint") is not None
@@ -372,15 +376,12 @@ def _add_region(
     if ctrl.input("region") is not None:
         g.connect("scheduler.region", f"{ctn}.region")
     if ctrl.input("y") is not None:
-        # the model's estimate of the actuator's contribution to e_i: R_hat_i H_i u_act
-        # one bank per actuator (its regions' rows, filtered side by side), made with the
-        # actuator's first region
-        bank = f"bank_y:{act}"
-        if bank not in g.blocks:
-            g.add(bank, blocks.FIRBank(act_filters))
-            g.connect(f"u:{act}", f"{bank}.in")
+        # the model's estimate of the actuator's contribution to e_i: R_hat_i H_i u_act, on
+        # bank_u's band j at every sample
+        bank = g.blocks[f"bank_u:{act}"]
+        band = "band" if bank.output(f"band{j}") is not None else "out"
         g.add(f"yref{i}", _reference(factories, r, i, spec))
-        g.connect(f"{bank}.out{j}", f"yref{i}.a")
+        g.connect(f"bank_u:{act}.{band}{j}", f"yref{i}.a")
         g.connect(f"{idn}.theta", f"yref{i}.theta")
         g.connect(f"yref{i}", f"{ctn}.y")
 
@@ -615,6 +616,13 @@ def _rls_controller(r, i, spec, **kw):
         delay=error_delay(spec),
         **{**supervisor_options(spec), **watch, **kw},
     )
+
+
+def _controller(factories, r, i: int, spec: FreqSepSpec):
+    """Region i's controller: the user's block, else an FxRLS controller (or follower)."""
+    if "controller" in factories:
+        return factories["controller"](r, i, spec)
+    return _rls_controller(r, i, spec)
 
 
 def _delayless_controller(r, i, spec, **kw):

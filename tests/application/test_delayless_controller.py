@@ -69,12 +69,17 @@ def test_every_region_part_filters_the_fullband_accelerometer():
         # ... the model's estimate of its actuator's contribution, R_hat_i H_i u_act ...
         act = acts[ract[i]]
         mine = [r for r in range(len(spec.regions)) if ract[r] == ract[i]]
-        bank_y = dl.graph.blocks[f"bank_y:{act}"]
+        bank_u = dl.graph.blocks[f"bank_u:{act}"]
         np.testing.assert_array_equal(
-            bank_y.params["taps"], dl.filters[mine]
+            bank_u.params["taps"], dl.filters[mine]
         )  # the actuator's regions' filters, side by side
-        assert _drivers(dl.graph, f"bank_y:{act}", "in") == [(f"u:{act}", "out")]
-        assert _drivers(dl.graph, f"yref{i}", "a") == [(f"bank_y:{act}", f"out{mine.index(i)}")]
+        assert _drivers(dl.graph, f"bank_u:{act}", "in") == [(f"u:{act}", "out")]
+        # every band at every sample (band{j}); the identifier reads the selected band (out{j})
+        j = mine.index(i)
+        assert _drivers(dl.graph, f"yref{i}", "a") == [(f"bank_u:{act}", f"band{j}")]
+        assert _drivers(dl.graph, f"ident{i}", "u") == [(f"bank_u:{act}", f"out{j}")]
+        assert not any(name.startswith("bank_y") for name in dl.graph.blocks)
+        assert plain.graph.blocks[f"bank_u:{act}"].output("band0") is None
         assert _drivers(dl.graph, f"yref{i}", "theta") == [(f"ident{i}", "theta")]
         assert _drivers(dl.graph, f"ctrl{i}", "y") == [(f"yref{i}", "x")]
         # ... and the sum of its actuator's parts

@@ -114,6 +114,31 @@ def test_firbank_select_filters_the_selected_band_exactly(run_block, bank, vecto
     assert np.all(out[:, 1] == 0.0) and np.any(out[:, 2] != 0.0)
 
 
+@pytest.mark.parametrize("n_bands", [1, 2, 3, 4])
+def test_firbank_every_band_is_the_plain_and_the_selecting_bank_bit_for_bit(
+    run_block, bank, n_bands
+):
+    """``select`` with ``every_band``: outputs ``out{m}`` are the selecting bank's and
+    ``band{m}`` the plain bank's, to the last bit (one bank serves both kinds of consumer), and
+    ``band{m}`` is lfilter(bank[m], u)."""
+    H = bank[:n_bands]
+    u = _x(N, 6)
+    rows = list(range(n_bands))[::-1] + [-1]
+    idx = np.repeat(np.arange(-1, n_bands + 2), N // (n_bands + 3) + 1)[:N].astype(float)
+    blk = blocks.FIRBank(H, select=rows, every_band=True)
+    assert [p.name for p in blk.outputs] == [f"out{m}" for m in range(n_bands)] + [
+        f"band{m}" for m in range(n_bands)
+    ]
+    y = run_block(blk, {"in": u, "select": idx}, N)
+    sel = run_block(blocks.FIRBank(H, select=rows), {"in": u, "select": idx}, N)
+    plain = run_block(blocks.FIRBank(H), {"in": u}, N)
+    for m in range(n_bands):
+        np.testing.assert_array_equal(y[f"out{m}"], sel[f"out{m}"])
+        np.testing.assert_array_equal(y[f"band{m}"], plain[f"out{m}"])
+        np.testing.assert_allclose(y[f"band{m}"], lfilter(H[m], [1.0], u), rtol=1e-12, atol=1e-12)
+        assert np.any(y[f"out{m}"] == 0.0) and np.any(y[f"out{m}"] != 0.0)
+
+
 # -- contract --------------------------------------------------------------------------------
 
 # 4-band banks: the same graph structures (one Numba compilation each) as the tests above
@@ -124,12 +149,19 @@ FIR_CASES = {
     "bank": lambda: blocks.FIRBank(_H),
     "bank_vector": lambda: blocks.FIRBank(_H, vector=True),
     "bank_delayed": lambda: blocks.FIRBank(np.c_[np.zeros(4), _H]),
+    "bank_every_band": lambda: blocks.FIRBank(_H, select=[1, 0, -1], every_band=True),
 }
 
 
 @pytest.mark.parametrize("case", sorted(FIR_CASES))
 def test_fir_contract(case, check_contract):
-    check_contract(FIR_CASES[case], {"in": _x(400, 8)})
+    inputs = {"in": _x(400, 8)}
+    perturb = None
+    if FIR_CASES[case]().input("select") is not None:
+        inputs["select"] = np.repeat([0.0, 1.0, 2.0, -1.0], 100)
+        perturb = {"select": inputs["select"].copy()}
+        perturb["select"][200] = 0.0  # the contract's sample: another band selected
+    check_contract(FIR_CASES[case], inputs, perturb=perturb)
 
 
 # -- parameter validation --------------------------------------------------------------------
@@ -144,6 +176,12 @@ def test_fir_contract(case, check_contract):
         (lambda: blocks.FIRBank([1.0, 2.0]), "FIRBank", "taps"),
         (lambda: blocks.FIRBank(np.ones((2, 2, 2))), "FIRBank", "taps"),
         (lambda: blocks.FIR([1.0], fs=0.0), "FIR", "fs"),
+        (lambda: blocks.FIRBank(np.ones((2, 3)), every_band=True), "FIRBank", "every_band"),
+        (
+            lambda: blocks.FIRBank(np.ones((2, 3)), select=[0], every_band=True, vector=True),
+            "FIRBank",
+            "every_band",
+        ),
     ],
 )
 def test_fir_parameter_errors_name_block_and_parameter(make, kind, param):
