@@ -78,10 +78,13 @@ def _verdict(p, s, theta):
     """0: ``theta``'s plant part [theta_A, theta_B] is the model accepted last (a region that
     does not identify keeps its theta; theta_M does not enter x); 1: a new model that passes the
     test; 2: a model to reject."""
-    for j in range(s.model.shape[0]):
-        if theta[j] != s.model[j]:
-            return 1 if schur_stable(theta, s.n_a[0], p.radius[0], s.work) else 2
-    return 0
+    model = s.model
+    changed = False
+    for j in range(model.shape[0]):  # no early exit: the comparisons run side by side
+        changed |= theta[j] != model[j]
+    if not changed:
+        return 0
+    return 1 if schur_stable(theta, s.n_a[0], p.radius[0], s.work) else 2
 
 
 @kernel

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Block, Port, fail, float_array, kernel
+from .lanes import lane_axpy4
 from .lines import line_push, line_state
 
 
@@ -62,58 +63,40 @@ class FIR(Block):
 
 
 @kernel
-def _bank_rows(H, line, h, u, y, m0, m1):
-    # Up to four bands at once in independent register accumulators; each band still sums its
-    # taps in the order j = 0, 1, ... (bit-identical to filtering one band at a time).
-    # The line is indexed with np.uint64: Numba then emits no negative-index wraparound, which
-    # cost four instructions per tap.
-    L = H.shape[1]
-    if m1 - m0 == 4:
-        a0 = H[m0, 0] * u
-        a1 = H[m0 + 1, 0] * u
-        a2 = H[m0 + 2, 0] * u
-        a3 = H[m0 + 3, 0] * u
-        for j in range(1, L):
-            x = line[np.uint64(h + j - 1)]
-            a0 += H[m0, j] * x
-            a1 += H[m0 + 1, j] * x
-            a2 += H[m0 + 2, j] * x
-            a3 += H[m0 + 3, j] * x
-        y[m0], y[m0 + 1], y[m0 + 2], y[m0 + 3] = a0, a1, a2, a3
-    elif m1 - m0 == 2:
-        a0 = H[m0, 0] * u
-        a1 = H[m0 + 1, 0] * u
-        for j in range(1, L):
-            x = line[np.uint64(h + j - 1)]
-            a0 += H[m0, j] * x
-            a1 += H[m0 + 1, j] * x
-        y[m0], y[m0 + 1] = a0, a1
-    else:
-        for m in range(m0, m1):
-            a0 = H[m, 0] * u
-            for j in range(1, L):
-                a0 += H[m, j] * line[np.uint64(h + j - 1)]
-            y[m] = a0
+def _bank_row(H, line, h, u, y, m):
+    # band m alone: y_m = H[m, 0] u + sum_{j >= 1} H[m, j] u(k - j), in the order of j (the
+    # line indexed with np.uint64: no negative-index wraparound code)
+    a0 = H[m, 0] * u
+    for j in range(1, H.shape[1]):
+        a0 += H[m, j] * line[np.uint64(h + j - 1)]
+    y[m] = a0
 
 
 @kernel
-def _bank_all(H, line, h, u, y):
-    B = H.shape[0]
+def _bank_all(HT, line, h, u, y):
+    # every band, four at a time in the lanes of one vector (HT: the taps transposed, columns
+    # padded to a multiple of 4 with zeros): each band sums its taps in the order j = 0, 1, ...,
+    # the same sums bit for bit as _bank_row
+    B = y.shape[0]
+    L, W = HT.shape
     m = 0
-    while B - m >= 4:
-        _bank_rows(H, line, h, u, y, m, m + 4)
+    while m < B:
+        init = (HT[0, m] * u, HT[0, m + 1] * u, HT[0, m + 2] * u, HT[0, m + 3] * u)
+        a0, a1, a2, a3 = lane_axpy4(init, HT, W + m, W, line, h, L - 1)
+        y[m] = a0
+        if m + 1 < B:
+            y[m + 1] = a1
+        if m + 2 < B:
+            y[m + 2] = a2
+        if m + 3 < B:
+            y[m + 3] = a3
         m += 4
-    if B - m >= 2:
-        _bank_rows(H, line, h, u, y, m, m + 2)
-        m += 2
-    if m < B:
-        _bank_rows(H, line, h, u, y, m, B)
 
 
 @kernel
 def _bank_output(k, p, s, u):
     y = s.out
-    _bank_all(p.taps, s.line, s.head[0], u, y)
+    _bank_all(p.taps_t, s.line, s.head[0], u, y)
     return (y,)
 
 
@@ -121,7 +104,7 @@ def _bank_output(k, p, s, u):
 def _bank_output_delayed(k, p, s):
     # H[:, 0] == 0 for every band, so the current input does not matter
     y = s.out
-    _bank_all(p.taps, s.line, s.head[0], 0.0, y)
+    _bank_all(p.taps_t, s.line, s.head[0], 0.0, y)
     return (y,)
 
 
@@ -135,8 +118,7 @@ def _bank_select_output(k, p, s, u, sel):
         y[m] = 0.0
     i = int(sel)
     if 0 <= i < rows.shape[0] and rows[i] >= 0:
-        m = rows[i]
-        _bank_rows(H, s.line, s.head[0], u, y, m, m + 1)
+        _bank_row(H, s.line, s.head[0], u, y, rows[i])
     return (y,)
 
 
@@ -146,7 +128,7 @@ def _bank_select_every_output(k, p, s, u, sel):
     # the same row sums as the plain bank and as the selecting one, bit for bit
     H, rows, every, y = p.taps, p.rows, s.every, s.out
     B = H.shape[0]
-    _bank_all(H, s.line, s.head[0], u, every)
+    _bank_all(p.taps_t, s.line, s.head[0], u, every)
     for m in range(B):
         y[m] = 0.0
         y[B + m] = every[m]
@@ -159,6 +141,15 @@ def _bank_select_every_output(k, p, s, u, sel):
 @kernel
 def _select_update(k, p, s, u, sel):
     line_push(s.line, s.head, u)
+
+
+def _lanes_layout(H: np.ndarray) -> np.ndarray:
+    """``H`` transposed, ``(length, bands)`` with the bands padded to a multiple of 4 by zero
+    columns: the taps of four bands at one lag side by side, for :func:`_bank_all`."""
+    B, L = H.shape
+    HT = np.zeros((L, -(-B // 4) * 4))
+    HT[:, :B] = H.T
+    return HT
 
 
 class FIRBank(Block):
@@ -216,7 +207,7 @@ class FIRBank(Block):
         super().__init__(
             inputs=inputs,
             outputs=outputs,
-            params={"taps": H, "rows": rows},
+            params={"taps": H, "taps_t": _lanes_layout(H), "rows": rows},
             state=state,
             fs=fs,
         )

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import kernel
+from .lanes import lane_dot4
 
 
 def line_state(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -43,22 +44,15 @@ def row_push(lines, heads, i, x):
 @kernel
 def line_dot(c, x, line, head):
     """``c' [x(k), x(k-1), ..., x(k-T+1)]`` (``T = len(c)``, ``x`` the current sample, the
-    past ones in the line) in four partial sums, taps ``j = 1 + 4 m + r`` in sum ``r``: four
-    independent chains of multiply-adds instead of one, about a quarter of the latency of a
-    long sum, which otherwise bounds the graph loop."""
+    past ones in the line) in four partial sums, taps ``j = 1 + 4 m + r`` in sum ``r`` (sum 0
+    starting from ``c_0 x``, the taps past the last group of four added to it in order), then
+    ``(sum_0 + sum_1) + (sum_2 + sum_3)``: four independent chains of multiply-adds instead of
+    one, in the lanes of one vector (:func:`~freqsep.blocks.lanes.lane_dot4`)."""
     h = head[0] - 1  # line[h + j] = x(k - j), j >= 1
     T = c.shape[0]
-    acc0 = c[0] * x
-    acc1 = 0.0
-    acc2 = 0.0
-    acc3 = 0.0
-    j = 1
-    while j + 3 < T:
-        acc0 += c[j] * line[np.uint64(h + j)]
-        acc1 += c[j + 1] * line[np.uint64(h + j + 1)]
-        acc2 += c[j + 2] * line[np.uint64(h + j + 2)]
-        acc3 += c[j + 3] * line[np.uint64(h + j + 3)]
-        j += 4
+    groups = (T - 1) // 4 if T > 4 else 0
+    acc0, acc1, acc2, acc3 = lane_dot4((c[0] * x, 0.0, 0.0, 0.0), c, 1, line, h + 1, groups)
+    j = 1 + 4 * groups
     while j < T:
         acc0 += c[j] * line[np.uint64(h + j)]
         j += 1

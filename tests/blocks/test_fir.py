@@ -189,3 +189,21 @@ def test_fir_parameter_errors_name_block_and_parameter(make, kind, param):
         make()
     assert isinstance(info.value, ValueError)
     assert kind in str(info.value) and f"'{param}'" in str(info.value)
+
+
+@pytest.mark.parametrize("n_bands", [1, 2, 3, 4, 5, 7, 8, 9])
+def test_firbank_bands_are_each_their_own_sum_bit_for_bit(run_block, n_bands):
+    """Band m is H[m, 0] u(k) + H[m, 1] u(k-1) + ..., summed in that order, to the last bit,
+    however many bands the bank filters side by side."""
+    rng = np.random.default_rng(n_bands)
+    H = rng.standard_normal((n_bands, 17)) * 10.0 ** rng.integers(-6, 6, (n_bands, 17))
+    u = rng.standard_normal(200) * 10.0 ** rng.integers(-6, 6, 200)
+    y = run_block(blocks.FIRBank(H), {"in": u}, u.size)
+    for m in range(n_bands):
+        want = np.zeros(u.size)
+        for k in range(u.size):
+            acc = H[m, 0] * u[k]
+            for j in range(1, H.shape[1]):
+                acc += H[m, j] * (u[k - j] if k - j >= 0 else 0.0)
+            want[k] = acc
+        np.testing.assert_array_equal(y[f"out{m}"], want, err_msg=f"band {m}")

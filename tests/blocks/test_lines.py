@@ -34,3 +34,34 @@ def test_line_dot_sums_in_four_chains_of_taps():
     # single chain 1 + 1 + 1e16 would give 1e16 + 2
     assert line_dot(c, 1.0, line, head) == 1e16
     assert 1.0 + 1.0 + 1e16 == 1e16 + 2
+
+
+def _four_chains(c, x, past):
+    # the documented order, in plain Python floats: sum r takes taps 1 + 4m + r, the rest
+    # after the last group of four go to sum 0
+    T = len(c)
+    acc = [c[0] * x, 0.0, 0.0, 0.0]
+    groups = (T - 1) // 4 if T > 4 else 0
+    for m in range(groups):
+        for r in range(4):
+            j = 1 + 4 * m + r
+            acc[r] += c[j] * past[j - 1]
+    for j in range(1 + 4 * groups, T):
+        acc[0] += c[j] * past[j - 1]
+    return (acc[0] + acc[1]) + (acc[2] + acc[3])
+
+
+@pytest.mark.parametrize("taps", [1, 2, 4, 5, 6, 7, 8, 9, 13, 16, 17, 63, 64, 65, 128, 130])
+def test_line_dot_is_the_four_chain_sum_bit_for_bit(taps):
+    """The vector lanes give exactly the scalar four-chain sums: values spread over 16
+    decades, so that any other order or a fused multiply-add would show in the last bits."""
+    rng = np.random.default_rng(100 + taps)
+    line, head = line_state(taps - 1)
+    past = []
+    for _ in range(2 * taps + 5):
+        c = rng.standard_normal(taps) * 10.0 ** rng.integers(-8, 8, taps)
+        x = float(rng.standard_normal() * 10.0 ** rng.integers(-8, 8))
+        window = (past[::-1] + [0.0] * taps)[: max(taps - 1, 0)]
+        assert line_dot(c, x, line, head) == _four_chains(c, x, window)
+        line_push(line, head, x)
+        past.append(x)

@@ -1,0 +1,87 @@
+"""Four independent sums in one vector register: the kernels' long multiply-add loops in AVX
+lanes, with the rounding of the scalar code they replace.
+
+Numba's loop vectorizer does not vectorize a floating-point sum (that would reassociate it),
+and its SLP vectorizer, which would pack four independent scalar sums, is off (Numba disabled
+it after miscompilations). These intrinsics emit the ``<4 x double>`` multiplies and adds
+directly: lane ``r`` is exactly the scalar sum ``acc_r``, in the same order, with no fused
+multiply-add (an IEEE multiply, then an IEEE add, as in the scalar loop), so the results are
+the same to the last bit (``tests/blocks/test_lanes.py``). A vector load reads four
+consecutive float64 values from any 8-byte aligned address; the callers keep every load
+inside its array.
+"""
+
+from __future__ import annotations
+
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+_V4 = ir.VectorType(ir.DoubleType(), 4)
+_I32 = ir.IntType(32)
+_I64 = ir.IntType(64)
+_LANES = types.UniTuple(types.float64, 4)
+_SPLAT = ir.Constant(ir.VectorType(_I32, 4), [0, 0, 0, 0])
+
+
+def _vector(builder, lanes):
+    v = ir.Constant(_V4, ir.Undefined)
+    for r in range(4):
+        v = builder.insert_element(v, builder.extract_value(lanes, r), ir.Constant(_I32, r))
+    return v
+
+
+def _lanes(context, builder, v):
+    items = [builder.extract_element(v, ir.Constant(_I32, r)) for r in range(4)]
+    return context.make_tuple(builder, _LANES, items)
+
+
+def _load4(builder, data, index):
+    return builder.load(builder.bitcast(builder.gep(data, [index]), _V4.as_pointer()), align=8)
+
+
+@intrinsic
+def lane_dot4(typingctx, init, c, c0, x, x0, groups):
+    """``acc_r = init_r + sum_{g < groups} c[c0 + 4 g + r] * x[x0 + 4 g + r]``, r = 0..3, each
+    lane summed in the order of ``g`` (four interleaved partial sums of a dot product).
+    ``c``, ``x``: C-contiguous float64 arrays with ``c0 + 4 groups <= len(c)`` and
+    ``x0 + 4 groups <= len(x)``; ``c0``, ``x0``, ``groups``: int64. Returns the four sums."""
+    sig = _LANES(init, c, c0, x, x0, groups)
+
+    def codegen(context, builder, signature, args):
+        ca = context.make_array(signature.args[1])(context, builder, args[1])
+        xa = context.make_array(signature.args[3])(context, builder, args[3])
+        acc = cgutils.alloca_once_value(builder, _vector(builder, args[0]))
+        with cgutils.for_range(builder, args[5]) as loop:
+            off = builder.mul(loop.index, ir.Constant(_I64, 4))
+            vc = _load4(builder, ca.data, builder.add(args[2], off))
+            vx = _load4(builder, xa.data, builder.add(args[4], off))
+            builder.store(builder.fadd(builder.load(acc), builder.fmul(vc, vx)), acc)
+        return _lanes(context, builder, builder.load(acc))
+
+    return sig, codegen
+
+
+@intrinsic
+def lane_axpy4(typingctx, init, a, a0, stride, x, x0, count):
+    """``acc_r = init_r + sum_{j < count} a[a0 + j stride + r] * x[x0 + j]``, r = 0..3, each
+    lane summed in the order of ``j`` (four filters on one signal: ``a`` their taps side by
+    side, ``x`` the signal's samples). ``a``, ``x``: C-contiguous float64 arrays with
+    ``a0 + (count - 1) stride + 4 <= len(a)`` and ``x0 + count <= len(x)``; the integers
+    int64. Returns the four sums."""
+    sig = _LANES(init, a, a0, stride, x, x0, count)
+
+    def codegen(context, builder, signature, args):
+        aa = context.make_array(signature.args[1])(context, builder, args[1])
+        xa = context.make_array(signature.args[4])(context, builder, args[4])
+        acc = cgutils.alloca_once_value(builder, _vector(builder, args[0]))
+        with cgutils.for_range(builder, args[6]) as loop:
+            va = _load4(builder, aa.data, builder.add(args[2], builder.mul(loop.index, args[3])))
+            xj = builder.load(builder.gep(xa.data, [builder.add(args[5], loop.index)]))
+            vx = builder.insert_element(ir.Constant(_V4, ir.Undefined), xj, ir.Constant(_I32, 0))
+            vx = builder.shuffle_vector(vx, ir.Constant(_V4, ir.Undefined), _SPLAT)
+            builder.store(builder.fadd(builder.load(acc), builder.fmul(va, vx)), acc)
+        return _lanes(context, builder, builder.load(acc))
+
+    return sig, codegen

@@ -1,0 +1,64 @@
+"""The four-lane intrinsics against the scalar sums they stand for, bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numba import njit
+
+from freqsep.blocks.lanes import lane_axpy4, lane_dot4
+
+
+@njit
+def _dot4(init, c, c0, x, x0, groups):
+    return lane_dot4(init, c, c0, x, x0, groups)
+
+
+@njit
+def _axpy4(init, a, a0, stride, x, x0, count):
+    return lane_axpy4(init, a, a0, stride, x, x0, count)
+
+
+def _spread(rng, n):
+    return rng.standard_normal(n) * 10.0 ** rng.integers(-8, 8, n)
+
+
+@pytest.mark.parametrize("groups", [0, 1, 2, 3, 16, 33])
+def test_lane_dot4_is_four_scalar_sums(groups):
+    rng = np.random.default_rng(groups)
+    for _ in range(20):
+        c, x = _spread(rng, 4 * groups + 9), _spread(rng, 4 * groups + 11)
+        c0, x0 = int(rng.integers(0, 6)), int(rng.integers(0, 8))
+        init = tuple(float(v) for v in _spread(rng, 4))
+        want = list(init)
+        for g in range(groups):
+            for r in range(4):
+                want[r] += c[c0 + 4 * g + r] * x[x0 + 4 * g + r]
+        assert _dot4(init, c, c0, x, x0, groups) == tuple(want)
+
+
+@pytest.mark.parametrize("count", [0, 1, 2, 5, 64])
+@pytest.mark.parametrize("stride", [4, 8, 12])
+def test_lane_axpy4_is_four_scalar_sums(count, stride):
+    rng = np.random.default_rng(count * 10 + stride)
+    for _ in range(10):
+        a0 = int(rng.integers(0, stride - 3))
+        a = _spread(rng, a0 + max(count, 1) * stride + 4)
+        x = _spread(rng, count + 7)
+        x0 = int(rng.integers(0, 7))
+        init = tuple(float(v) for v in _spread(rng, 4))
+        want = list(init)
+        for j in range(count):
+            for r in range(4):
+                want[r] += a[a0 + j * stride + r] * x[x0 + j]
+        assert _axpy4(init, a, a0, stride, x, x0, count) == tuple(want)
+
+
+def test_lanes_round_as_separate_multiply_and_add():
+    # a fused multiply-add would keep c*x exact before the add: (1 + 2^-30)^2 - 1 differs
+    eps = 2.0**-30
+    c = np.full(4, 1.0 + eps)
+    init = (-1.0,) * 4
+    want = (1.0 + eps) * (1.0 + eps) - 1.0
+    assert _dot4(init, c, 0, c, 0, 1) == (want,) * 4
+    assert _axpy4(init, c, 0, 4, c, 0, 1) == (want,) * 4
