@@ -472,6 +472,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         options={k: v for k, v in options.items() if k != "algorithms"},
         figure=not args.no_figures,
         say=say,
+        repeats=args.repeats,
     )
     print(f"\n{cfg.spec.name}: PES power reduction over the last quarter of the run")
     print(compare_table(result, cfg.spec.fs))
@@ -635,6 +636,14 @@ def build_parser() -> argparse.ArgumentParser:
         "config's compare.algorithms)",
     )
     cp.add_argument("--no-figures", action="store_true", help="skip compare.png")
+    cp.add_argument(
+        "--repeats",
+        type=_whole_arg(1),
+        default=1,
+        metavar="R",
+        help="timed runs per algorithm: ns/sample is their median, the runs after the first "
+        "interleaved across the algorithms (default 1)",
+    )
     cp.add_argument("--quiet", action="store_true", help="no progress lines")
     cp.set_defaults(func=cmd_compare)
     b = sub.add_parser("bench", help="time graphs against hand-fused Numba kernels")

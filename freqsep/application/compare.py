@@ -34,7 +34,10 @@ Figures, per algorithm (see :func:`compare` for the JSON):
   (:func:`~freqsep.library.evaluation.fullband_fir_optimum`), computed by streaming
   (:class:`~freqsep.library.evaluation.RunEvaluator`);
 * ``ns_per_sample``: wall time of the compiled loop alone divided by ``n``, in nanoseconds,
-  measured in this process after the graph was compiled (or loaded from the cache);
+  measured in this process after the graph was compiled (or loaded from the cache); with
+  ``repeats = R > 1`` the median of R runs, the R - 1 after the first interleaved across the
+  algorithms (each round in the opposite order of the one before), so that a machine whose
+  speed drifts biases no algorithm;
 * ``adapted_parameters``: FREQ_SEPA ``sum_i (len(theta_s,i) + len(theta_q,i))`` =
   ``sum_i (n_a + n_b + n_m + n_q)``, plus ``N reference_taps`` with a joint phase (its
   cross-correlation models G_i, the joint tracking's too); full band ``n_act n_taps``
@@ -443,6 +446,21 @@ def _run_delayless(
     return np.asarray(rec[built.names.probe("pes")], dtype=np.float64), info
 
 
+def _repeat_timings(sims: Mapping[str, Any], names: Sequence[str], n: int, rounds: int):
+    """``{name: [ns per sample of each round]}``: every simulation ``(sim, inputs)`` reset and
+    run for ``n`` samples once per round (``inputs`` streamed in, or ``None``), the rounds in
+    alternating order of ``names``."""
+    ns: dict[str, list[float]] = {name: [] for name in names}
+    for r in range(rounds):
+        for name in names if r % 2 == 0 else names[::-1]:
+            sim, inputs = sims[name]
+            sim.reset()
+            t0 = time.perf_counter()
+            sim.run(n, inputs=inputs)
+            ns[name].append(1e9 * (time.perf_counter() - t0) / n)
+    return ns
+
+
 def _run_freqsep(cfg: RunConfig, a: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, dict]:
     from .api import run
 
@@ -452,6 +470,8 @@ def _run_freqsep(cfg: RunConfig, a: np.ndarray, d: np.ndarray) -> tuple[np.ndarr
     n = int(res.metrics["samples"])
     info = {
         "ns_per_sample": 1e9 * float(res.metrics["simulation_seconds"]) / n,
+        "sim": exp.simulation,
+        "inputs": {"a": a, "d": d},
         "adapted_parameters": int(
             sum(np.size(t) for t in exp.theta_s)
             + sum(np.size(t) for t in exp.theta_q)
@@ -532,6 +552,7 @@ def _run_fullband(
     sim, rec, seconds = _timed_run(fg.graph, a.size, algorithm)
     info = {
         "ns_per_sample": 1e9 * seconds / a.size,
+        "sim": sim,
         "adapted_parameters": fullband_parameters(
             algorithm,
             len(acts),
@@ -555,6 +576,7 @@ def compare(
     figure: bool = True,
     say: Callable[[str], Any] | None = None,
     chunk: int = 262_144,
+    repeats: int = 1,
 ) -> dict[str, Any]:
     """Run ``algorithms`` (names of :data:`ALGORITHMS`, a list or ``"a,b"``; default the
     config's ``[compare] algorithms`` or all) on one draw of ``config``'s signals.
@@ -566,6 +588,7 @@ def compare(
     ``--set``; ``options``: full-band options over the ``[compare]`` table's
     (:data:`COMPARE_KEYS`). ``out``: a folder to write ``compare.json`` (and, with ``figure``,
     ``compare.png``) to; ``None`` writes nothing. ``say``: called with progress lines.
+    ``repeats``: timed runs per algorithm for ``ns_per_sample`` (the median).
 
     Returns (and writes) ``{"algorithms": {name: {"attenuation_db": {"total", "per_band"},
     "bounds_db": {"structure", "fullband_causal_16", "fullband_causal_64"}, "ns_per_sample",
@@ -574,6 +597,8 @@ def compare(
     the run by default, the same for every algorithm.
     """
     say = say or (lambda text: None)
+    if isinstance(repeats, bool) or not isinstance(repeats, (int, np.integer)) or repeats < 1:
+        raise ConfigError(f"compare: repeats must be a whole number >= 1, got {repeats!r}")
     ov = dict(overrides or {})
     if samples is not None:
         ov["samples"] = samples
@@ -608,6 +633,7 @@ def compare(
     nperseg = cfg.evaluation.welch_nperseg
     rows: dict[str, dict[str, Any]] = {}
     curves: dict[str, Any] = {}
+    timed: dict[str, Any] = {}
     for name in names:
         say(f"running {name} (compiling or loading it first) ...")
         if name == "freqsep":
@@ -622,6 +648,7 @@ def compare(
                 )
         else:
             e, info = _run_fullband(cfg, name, a, d, opts)
+        timed[name] = (info["sim"], info.get("inputs"))
         k, r = running_attenuation_db(d, e, CONVERGE_WINDOW)
         with np.errstate(divide="ignore", invalid="ignore"):
             per_band = evaluation.band_reduction_db(d[w], e[w], fs, edges, nperseg)
@@ -637,6 +664,12 @@ def compare(
         acc = evaluation.WelchAccumulator(fs, nperseg)
         acc.update(e[w])
         curves[name] = (k[::step], r[::step], acc.psd())
+    if repeats > 1:
+        say(f"timing: {repeats - 1} more runs of each algorithm, interleaved ...")
+        for name, ns in _repeat_timings(timed, names, n, repeats - 1).items():
+            runs = [rows[name]["ns_per_sample"], *ns]
+            rows[name]["ns_per_sample"] = float(np.median(runs))
+            say(f"  {name}: " + " / ".join(f"{x:,.0f}" for x in runs) + " ns/sample")
     result = {"algorithms": rows}
     if out is not None:
         from .files import write_atomic

@@ -141,6 +141,9 @@ class ExperimentResult:
     spectra: dict[str, np.ndarray] = field(default_factory=dict)
     trace: dict[str, np.ndarray] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
+    simulation: Any = field(default=None, repr=False)
+    """The run's compiled :class:`~freqsep.graphs.simulation.Simulation` (streamed inputs
+    ``a`` and ``d``), e.g. to time it again."""
 
 
 TRACE_BLOCK = 2000
@@ -310,6 +313,7 @@ def run_experiment(
         theta_q=[sim.state(names.controller(i))["theta"] for i in range(n_reg)],
         trace={"without": rms_d.values(), "with": rms_e.values()},
         timings=timings,
+        simulation=sim,
     )
     res.metrics = {
         "name": spec.name,

@@ -8,6 +8,7 @@ most tests; the helpers are checked on synthetic curves against values computed 
 
 from __future__ import annotations
 
+import importlib
 import json
 import math
 
@@ -159,3 +160,41 @@ def test_option_and_name_mistakes_are_config_errors_naming_the_key():
     assert (dl["delayless_update"], dl["delayless_mu"]) == ("nlms", 0.01)
     cfg, opts = load_compare_config(None, {"compare.excitation": {"vcm": 0.5, "ma": 0.2}})
     assert opts["excitation"] == {"vcm": 0.5, "ma": 0.2}
+
+
+def test_repeats_time_the_same_runs_again_without_changing_a_result(run):
+    """``repeats``: ns_per_sample is the median of the timed runs; every other figure is the
+    first run's (the fixture's rows, equal to the last bit)."""
+    rows = compare(
+        None, algorithms="freqsep,delayless", samples=SAMPLES, overrides=OVERRIDES, repeats=2
+    )["algorithms"]
+    for name, row in rows.items():
+        first = run[0]["algorithms"][name]
+        assert {k: v for k, v in row.items() if k != "ns_per_sample"} == {
+            k: v for k, v in first.items() if k != "ns_per_sample"
+        }, name
+        assert row["ns_per_sample"] > 0
+    with pytest.raises(ConfigError, match="repeats must be a whole number >= 1, got 0"):
+        compare(None, algorithms="fxlms", samples=30_000, repeats=0)
+
+
+def test_repeat_rounds_alternate_their_order_and_rerun_from_the_start():
+    cm = importlib.import_module("freqsep.application.compare")  # the package exports the function
+    calls = []
+
+    class Sim:
+        def __init__(self, name):
+            self.name = name
+
+        def reset(self):
+            calls.append(("reset", self.name))
+
+        def run(self, n, inputs=None):
+            calls.append(("run", self.name, n, inputs))
+
+    sims = {"x": (Sim("x"), None), "y": (Sim("y"), {"a": 1})}
+    ns = cm._repeat_timings(sims, ["x", "y"], 7, 3)
+    assert [c[1] for c in calls if c[0] == "run"] == ["x", "y", "y", "x", "x", "y"]
+    assert calls[:2] == [("reset", "x"), ("run", "x", 7, None)]
+    assert ("run", "y", 7, {"a": 1}) in calls
+    assert {k: len(v) for k, v in ns.items()} == {"x": 3, "y": 3}
