@@ -639,10 +639,9 @@ def build_parser() -> argparse.ArgumentParser:
     cp.add_argument(
         "--repeats",
         type=_whole_arg(1),
-        default=1,
         metavar="R",
         help="timed runs per algorithm: ns/sample is their median, the runs after the first "
-        "interleaved across the algorithms (default 1)",
+        "interleaved across the algorithms (default: the config's compare.repeats, else 1)",
     )
     cp.add_argument("--quiet", action="store_true", help="no progress lines")
     cp.set_defaults(func=cmd_compare)

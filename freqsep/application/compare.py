@@ -130,6 +130,8 @@ COMPARE_KEYS = {
     "algorithms": "algorithms to run (list of names; default all: "
     + ", ".join(ALGORITHMS)
     + "); --algorithms overrides it",
+    "repeats": "timed runs per algorithm, ns_per_sample their median (default 1); "
+    "--repeats overrides it",
     "n_taps": f"controller taps per actuator of the full-band baselines (default {DEFAULT_TAPS})",
     "lam": "forgetting factor of the full-band FxRLS, in (0, 1] (default 1)",
     "p0": "initial RLS covariance of the full-band FxRLS (default 1e3 oracle, 1 online)",
@@ -167,6 +169,7 @@ COMPARE_KEYS = {
 :func:`~freqsep.application.baselines.fullband_graph`'s keyword arguments)."""
 
 _WHOLE = {
+    "repeats": 1,
     "n_taps": 1,
     "model_taps": 1,
     "model_delay": 0,
@@ -538,7 +541,11 @@ def _run_fullband(
 
     spec = cfg.spec
     acts = {x: spec.actuators[x] for x in spec.actuator_names}
-    kw = {k: v for k, v in options.items() if k != "algorithms" and k not in _DELAYLESS_KEYS}
+    kw = {
+        k: v
+        for k, v in options.items()
+        if k not in ("algorithms", "repeats") and k not in _DELAYLESS_KEYS
+    }
     kw.setdefault("n_taps", DEFAULT_TAPS)
     online = algorithm != "fxrls_oracle"
     scale = _scales(cfg, a, d)
@@ -576,7 +583,7 @@ def compare(
     figure: bool = True,
     say: Callable[[str], Any] | None = None,
     chunk: int = 262_144,
-    repeats: int = 1,
+    repeats: int | None = None,
 ) -> dict[str, Any]:
     """Run ``algorithms`` (names of :data:`ALGORITHMS`, a list or ``"a,b"``; default the
     config's ``[compare] algorithms`` or all) on one draw of ``config``'s signals.
@@ -588,7 +595,8 @@ def compare(
     ``--set``; ``options``: full-band options over the ``[compare]`` table's
     (:data:`COMPARE_KEYS`). ``out``: a folder to write ``compare.json`` (and, with ``figure``,
     ``compare.png``) to; ``None`` writes nothing. ``say``: called with progress lines.
-    ``repeats``: timed runs per algorithm for ``ns_per_sample`` (the median).
+    ``repeats``: timed runs per algorithm for ``ns_per_sample`` (the median; default the
+    ``[compare]`` table's ``repeats``, else 1).
 
     Returns (and writes) ``{"algorithms": {name: {"attenuation_db": {"total", "per_band"},
     "bounds_db": {"structure", "fullband_causal_16", "fullband_causal_64"}, "ns_per_sample",
@@ -597,7 +605,9 @@ def compare(
     the run by default, the same for every algorithm.
     """
     say = say or (lambda text: None)
-    if isinstance(repeats, bool) or not isinstance(repeats, (int, np.integer)) or repeats < 1:
+    if repeats is not None and (
+        isinstance(repeats, bool) or not isinstance(repeats, (int, np.integer)) or repeats < 1
+    ):
         raise ConfigError(f"compare: repeats must be a whole number >= 1, got {repeats!r}")
     ov = dict(overrides or {})
     if samples is not None:
@@ -612,6 +622,7 @@ def compare(
             {k: v for k, v in given.items()}, list(cfg.spec.actuator_names), "options"
         )
         opts.update({k: v for k, v in checked.items() if k in given})
+    repeats = int(opts.get("repeats", 1)) if repeats is None else int(repeats)
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)

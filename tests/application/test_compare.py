@@ -165,9 +165,16 @@ def test_option_and_name_mistakes_are_config_errors_naming_the_key():
 def test_repeats_time_the_same_runs_again_without_changing_a_result(run):
     """``repeats``: ns_per_sample is the median of the timed runs; every other figure is the
     first run's (the fixture's rows, equal to the last bit)."""
+    said = []
     rows = compare(
-        None, algorithms="freqsep,delayless", samples=SAMPLES, overrides=OVERRIDES, repeats=2
+        None,
+        algorithms="freqsep,delayless",
+        samples=SAMPLES,
+        overrides={**OVERRIDES, "compare.repeats": 2},  # the [compare] table's key
+        say=said.append,
     )["algorithms"]
+    assert "timing: 1 more runs of each algorithm, interleaved ..." in said
+    assert sum(line.startswith("  freqsep: ") for line in said) == 1
     for name, row in rows.items():
         first = run[0]["algorithms"][name]
         assert {k: v for k, v in row.items() if k != "ns_per_sample"} == {
@@ -176,6 +183,8 @@ def test_repeats_time_the_same_runs_again_without_changing_a_result(run):
         assert row["ns_per_sample"] > 0
     with pytest.raises(ConfigError, match="repeats must be a whole number >= 1, got 0"):
         compare(None, algorithms="fxlms", samples=30_000, repeats=0)
+    with pytest.raises(ConfigError, match="compare.repeats"):
+        load_compare_config(None, {"compare.repeats": 0})
 
 
 def test_repeat_rounds_alternate_their_order_and_rerun_from_the_start():
