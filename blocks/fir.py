@@ -109,16 +109,22 @@ def _bank_output_delayed(k, p, s):
 
 
 @kernel
+def _selected_row(rows, sel):
+    # the band row for index `sel`: rows[sel], or -1 for none (an index outside rows included)
+    i = int(sel)
+    return rows[i] if 0 <= i < rows.shape[0] else -1
+
+
+@kernel
 def _bank_select_output(k, p, s, u, sel):
-    # Only the selected band is filtered (the others output 0): the row for index `sel` is
-    # p.rows[sel] (-1: none). The delay line is always kept, so the selected output is exact.
-    H, rows = p.taps, p.rows
+    # Only the selected band is filtered (the others output 0). The delay line is always kept,
+    # so the selected output is exact.
     y = s.out
     for m in range(y.shape[0]):
         y[m] = 0.0
-    i = int(sel)
-    if 0 <= i < rows.shape[0] and rows[i] >= 0:
-        _bank_row(H, s.line, s.head[0], u, y, rows[i])
+    m = _selected_row(p.rows, sel)
+    if m >= 0:
+        _bank_row(p.taps, s.line, s.head[0], u, y, m)
     return (y,)
 
 
@@ -126,15 +132,15 @@ def _bank_select_output(k, p, s, u, sel):
 def _bank_select_every_output(k, p, s, u, sel):
     # every band into s.every (outputs band{m}), and the selected band alone (outputs out{m}):
     # the same row sums as the plain bank and as the selecting one, bit for bit
-    H, rows, every, y = p.taps, p.rows, s.every, s.out
-    B = H.shape[0]
+    every, y = s.every, s.out
+    B = every.shape[0]
     _bank_all(p.taps_t, s.line, s.head[0], u, every)
     for m in range(B):
         y[m] = 0.0
         y[B + m] = every[m]
-    i = int(sel)
-    if 0 <= i < rows.shape[0] and rows[i] >= 0:
-        y[rows[i]] = every[rows[i]]
+    m = _selected_row(p.rows, sel)
+    if m >= 0:
+        y[m] = every[m]
     return (y,)
 
 

@@ -659,7 +659,8 @@ def compare(
                 )
         else:
             e, info = _run_fullband(cfg, name, a, d, opts)
-        timed[name] = (info["sim"], info.get("inputs"))
+        if repeats > 1:  # kept (with their records) only to be timed again
+            timed[name] = (info["sim"], info.get("inputs"))
         k, r = running_attenuation_db(d, e, CONVERGE_WINDOW)
         with np.errstate(divide="ignore", invalid="ignore"):
             per_band = evaluation.band_reduction_db(d[w], e[w], fs, edges, nperseg)
