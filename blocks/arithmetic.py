@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Block, Port, fail, float_array, kernel, whole
+from .base import Block, Port, fail, flag, float_array, kernel, whole
 from .values import as_array
 
 
@@ -117,29 +117,55 @@ def _sum_vector(k, p, s, u):
     return (y,)
 
 
+@kernel
+def _sum_vector_revised(k, p, s, u, revision):
+    # out is an output-buffer cache: summed again only when the inputs' revision changed
+    if revision != s.revision[0]:
+        s.revision[0] = revision
+        _sum_vector(k, p, s, u)
+    return (s.out,)
+
+
 class Sum(Block):
     """Signed sum ``y(k) = sum_j sign_j u_j(k)``, signs given as a string such as ``"+-"``.
 
-    Ports: inputs ``in0``, ``in1``, ... (feedthrough, all of ``width``), output ``out``.
+    With ``revised=True`` (vectors only) the block also reads ``revision``, a number that its
+    driver changes whenever any of the inputs may have changed (a sum of the producers'
+    change counters, for example :class:`~freqsep.blocks.DelaylessRegionFxRLS`'s ``revision``
+    outputs), and sums again only at the samples where it differs from the last one seen: the
+    same ``y``, for inputs that change at a few samples only (adaptive taps).
+
+    Ports: inputs ``in0``, ``in1``, ... (feedthrough, all of ``width``) and, revised,
+    ``revision`` (feedthrough); output ``out``.
     """
 
     update_kernel = None
     packed_inputs = True
 
-    def __init__(self, signs: str = "++", *, width: int = 1, fs=None) -> None:
+    def __init__(
+        self, signs: str = "++", *, width: int = 1, revised: bool = False, fs=None
+    ) -> None:
         if not isinstance(signs, str) or not signs or set(signs) - {"+", "-"}:
             raise fail(self, "signs", "a non-empty string of '+' and '-' such as '+-'", signs)
         w = whole(self, "width", width, 1)
+        self.revised = flag(self, "revised", revised)
+        if self.revised and w == 1:
+            raise fail(self, "revised", "False for scalar inputs (width 1)", revised)
         self.signs = signs
         two = {"++": _sum_pp, "+-": _sum_pm, "-+": _sum_mp}
         if w == 1:
             self.output_kernel = two.get(signs, _sum_scalar)
         else:
-            self.output_kernel = _sum_vector
+            self.output_kernel = _sum_vector_revised if self.revised else _sum_vector
+        state = {"out": np.zeros(w)}
+        if self.revised:
+            self.packed_count = len(signs)
+            state["revision"] = np.array([-1.0])  # before any revision: sum at the first sample
         super().__init__(
-            inputs=[Port(f"in{j}", w) for j in range(len(signs))],
+            inputs=[Port(f"in{j}", w) for j in range(len(signs))]
+            + ([Port("revision", 1)] if self.revised else []),
             outputs=[Port("out", w)],
             params={"signs": np.array([1.0 if c == "+" else -1.0 for c in signs])},
-            state={"out": np.zeros(w)},
+            state=state,
             fs=fs,
         )

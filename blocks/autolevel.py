@@ -21,12 +21,28 @@ def _auto_output(k, p, s, gate, region):
 @kernel
 def _auto_update(k, p, s, gate, region, e):
     v = as_array(e, s.tmp)
-    n = p.mine.shape[0]
     if k < p.listen[0]:
-        for i in range(n):
+        for i in range(p.mine.shape[0]):
             s.base[i] += v[i] * v[i] / p.listen[0]
         return
     r = int(region)
+    if r != s.current[0] or (gate > 0.0 and _settling(p, s, r)):
+        _measure(p, s, gate, r, v)
+
+
+@kernel
+def _settling(p, s, r):
+    """Whether region ``r`` is this actuator's and within its first ``settle`` samples."""
+    return 0 <= r < p.mine.shape[0] and p.mine[r] == 1 and s.elapsed[r] < p.settle[0]
+
+
+@kernel(inline=False)
+def _measure(p, s, gate, r, v):
+    """A new active region, or one of this actuator's within its first ``settle`` samples:
+    measure, and every ``every`` samples scale its level. Compiled on its own and called only
+    then, so that the per-sample update stays under the graph compiler's inlining threshold
+    (:data:`~freqsep.graphs.compiler.CALL_ABOVE`)."""
+    n = p.mine.shape[0]
     if r != s.current[0]:
         s.current[0] = r
         s.acc[0] = 0.0

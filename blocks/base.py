@@ -35,7 +35,9 @@ modify (copy an adaptive vector into an ``*_out`` buffer in the output kernel), 
 modifies the arrays it receives. A block with ``packed_outputs = True`` returns one 1-D array
 holding all its outputs concatenated; the compiler slices it into ports. A block with
 ``packed_inputs = True`` (a variable number of inputs, e.g. ``Sum``) receives its inputs as one
-tuple argument instead of one argument per port (a kernel that gets no inputs gets no tuple).
+tuple argument instead of one argument per port (a kernel that gets no inputs gets no tuple);
+with ``packed_count = m`` as well, only the first ``m`` inputs it gets are in the tuple and the
+rest follow it one argument per port.
 
 At each sample the compiled graph evaluates every output kernel in topological order of the
 feedthrough graph, then every update kernel (Simulink semantics). A new block is one class in one
@@ -128,6 +130,7 @@ class Block:
     update_kernel: Callable | None = None
     packed_outputs: bool = False
     packed_inputs: bool = False
+    packed_count: int | None = None
 
     def __init__(
         self,

@@ -251,7 +251,23 @@ def _delayless_rls_step(p, s, x, e, y, w, adapt, excited):
             _band_regressor(V, x, xl, xh, z)
             rls_step(c, s.P, z, y - e - y_all, p.lam[0], s.cap[0], s.Pz)
             _taps_from_coefficients(theta, p.basis_t, c)
+            s.taps_dirty[0] = 1
     return y_hat
+
+
+@kernel
+def _rls_part_output(k, p, s, a):
+    """:func:`~freqsep.blocks.fxnlms.fir_on_line_output`, with ``theta_out`` an output-buffer
+    cache: copied from ``theta`` only after an update changed the taps (``taps_dirty``), each
+    copy counted by ``revision`` (the third output, for a revised
+    :class:`~freqsep.blocks.Sum` of the actuator's taps)."""
+    theta, out = s.theta, s.theta_out
+    if s.taps_dirty[0] != 0:
+        for j in range(theta.shape[0]):
+            out[j] = theta[j]
+        s.taps_dirty[0] = 0
+        s.revision[0] += 1.0
+    return (line_dot(theta, a, s.a_line, s.a_head), out, s.revision[0])
 
 
 @kernel(inline=False)
@@ -275,6 +291,7 @@ def _delayless_rls_update(k, p, s, a, x, e, y, w, enable, excited):
     supervise(k, p, s, e, y_hat, excited)
     if s.sup_events[0] != events:
         _follow_revert(s.theta, p.basis, s.coef, s.started)
+        s.taps_dirty[0] = 1
     line_push(s.a_line, s.a_head, a)
     line_push(s.x_line, s.x_head, x)
 
@@ -286,12 +303,24 @@ def _delayless_rls_update_bands(k, p, s, a, x, e, y, w, enable, excited, bands, 
     # no adaptation while the part's band holds almost none of the PES
     adapt = adapting_bands(s, enable) and _band_holds_vibration(p, s)
     y_hat = _delayless_rls_step(p, s, x, e, y, w, adapt, excited)
-    events = s.sup_events[0]
-    supervise_bands(k, p, s, e, y_hat, excited, bands, command, region)
-    if s.sup_events[0] != events:
-        _coefficients(s.coef, p.basis, s.theta)  # the covariance kept (see the class)
+    _supervise_part(k, p, s, e, y_hat, excited, bands, command, region)
     line_push(s.a_line, s.a_head, a)
     line_push(s.x_line, s.x_head, x)
+
+
+@kernel
+def _supervise_part(k, p, s, e, y_hat, excited, bands, command, region):
+    """:func:`~freqsep.blocks.supervision.supervise_bands`; after a strike the coefficients
+    follow the taps (the covariance kept, see the class); ``taps_dirty`` after a strike (counted)
+    or a probe's or a mute's start or end (the probe state), the only times the supervisor
+    changes the taps. (A kernel of its own, so that the update stays small enough to be inlined
+    into the graph loop, :data:`~freqsep.graphs.compiler.CALL_ABOVE`.)"""
+    events, probe = s.sup_events[0], s.sup_probe[0]
+    supervise_bands(k, p, s, e, y_hat, excited, bands, command, region)
+    if s.sup_events[0] != events:
+        _coefficients(s.coef, p.basis, s.theta)
+    if s.sup_events[0] != events or s.sup_probe[0] != probe:
+        s.taps_dirty[0] = 1
 
 
 @kernel
@@ -411,14 +440,16 @@ class DelaylessRegionFxRLS(Block):
     controller".)
 
     Ports: as :class:`DelaylessRegionController` (``a`` full band, ``x``, ``e``, ``enable``,
-    ``excited``; outputs ``u``, ``theta`` = ``W^(i)(k-1)``), and, no feedthrough, ``y``
-    (``y_i``; the builder's ``yref{i}`` computes it on every band of ``bank_u:{act}``) and ``w``
-    (``W_act(k-1)``, width ``L``; the builder's ``w:{act}`` sums the parts' ``theta``);
+    ``excited``; outputs ``u``, ``theta`` = ``W^(i)(k-1)`` and ``revision``, the number of
+    times ``theta`` has changed, so far), and, no feedthrough, ``y`` (``y_i``; the builder's
+    ``yref{i}`` computes it on every band of ``bank_u:{act}``) and ``w`` (``W_act(k-1)``,
+    width ``L``; the builder's ``w:{act}``, a revised :class:`~freqsep.blocks.Sum`, sums the
+    parts' ``theta`` again only when the sum of their ``revision`` changed);
     with ``supervisor_bands = N`` also ``bands`` (width N: every region's subband PES),
     ``command`` and ``region`` (as :class:`~freqsep.blocks.FxRLSController`'s).
     """
 
-    output_kernel = fir_on_line_output
+    output_kernel = _rls_part_output
     update_kernel = _delayless_rls_update
 
     input_band = "fullband"
@@ -466,6 +497,7 @@ class DelaylessRegionFxRLS(Block):
         )
         c = V.T @ _initial_taps(self, theta0, n)
         inputs, outputs = _part_ports(n, model_inputs=True)
+        outputs.append(Port("revision", 1))
         if "sup_acc" in sup_state:
             self.update_kernel = _delayless_rls_update_bands
             inputs += band_watch_ports(sup_state)
@@ -493,6 +525,8 @@ class DelaylessRegionFxRLS(Block):
                 "cap": np.zeros(1),
                 "count": np.zeros(1, dtype=np.int64),
                 **_part_lines(n),
+                "taps_dirty": np.ones(1, dtype=np.int64),  # theta_out copied at the first sample
+                "revision": np.zeros(1),
             },
             fs=fs,
         )

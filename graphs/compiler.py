@@ -130,7 +130,8 @@ def generate(plan: Plan, inline: bool = True) -> tuple[str, list[str], list[tupl
             var[plan.driver[(n, p.name)]] for p in blocks[n].inputs if p.feedthrough or not only_ft
         ]
         if blocks[n].packed_inputs and vals:
-            return ["(" + "".join(v + ", " for v in vals) + ")"]
+            m = len(vals) if blocks[n].packed_count is None else blocks[n].packed_count
+            return ["(" + "".join(v + ", " for v in vals[:m]) + ")", *vals[m:]]
         return vals
 
     layout_slots, _ = packed_layout(plan)

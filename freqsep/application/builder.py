@@ -424,9 +424,17 @@ def _wire_actuator_taps(g: Graph, act: str, mine: list[int]) -> None:
     if not mine or all(c.input("w") is None for c in ctrls):
         return
     width = ctrls[0].output("theta").width
-    g.add(f"w:{act}", blocks.Sum("+" * len(mine), width=width))
+    # taps that change at a few samples only are summed again only then, when every
+    # controller counts its changes (a revision output); else at every sample
+    revised = width > 1 and all(c.output("revision") is not None for c in ctrls)
+    g.add(f"w:{act}", blocks.Sum("+" * len(mine), width=width, revised=revised))
+    if revised:
+        g.add(f"w:{act}:revision", blocks.Sum("+" * len(mine)))
+        g.connect(f"w:{act}:revision", f"w:{act}.revision")
     for j, i in enumerate(mine):
         g.connect(f"{Names.controller(i)}.theta", f"w:{act}.in{j}")
+        if revised:
+            g.connect(f"{Names.controller(i)}.revision", f"w:{act}:revision.in{j}")
         if ctrls[j].input("w") is not None:
             g.connect(f"w:{act}", f"{Names.controller(i)}.w")
 

@@ -97,6 +97,12 @@ def test_every_region_part_filters_the_fullband_accelerometer():
         assert sorted(_drivers(dl.graph, f"w:{act}", f"in{j}")[0] for j in range(len(mine))) == [
             (f"ctrl{i}", "theta") for i in mine
         ]
+        # summed again only when a part's taps changed: the sum of the parts' revisions
+        assert dl.graph.blocks[f"w:{act}"].revised
+        assert _drivers(dl.graph, f"w:{act}", "revision") == [(f"w:{act}:revision", "out")]
+        assert sorted(
+            _drivers(dl.graph, f"w:{act}:revision", f"in{j}")[0] for j in range(len(mine))
+        ) == [(f"ctrl{i}", "revision") for i in mine]
     nlms = frequency_separation(delayless_spec(spec, taps=16, update="nlms"))
     assert isinstance(nlms.graph.blocks["ctrl0"], blocks.DelaylessRegionController)
     assert "yref0" not in nlms.graph.blocks

@@ -11,6 +11,8 @@ import pytest
 
 from freqsep.application.builder import frequency_separation
 from freqsep.application.config import default_config
+from freqsep.graphs.compiler import generate
+from freqsep.graphs.validation import validate
 
 
 def _key(overrides: dict, inline: bool = True) -> str:
@@ -58,3 +60,27 @@ def test_automatic_compile_mode(monkeypatch):
     assert choose_inline(_Graph(False), short) is True  # so does FREQSEP_INLINE
     monkeypatch.setenv(INLINE_ENV, "0")
     assert choose_inline(_Graph(True), long) is False
+
+
+def _loops():
+    """The generated loops (kernels inlined) of the built-in run, ``examples/paper.toml`` and
+    the delayless controller on both."""
+    from pathlib import Path
+
+    from freqsep.application.config import load_config
+    from freqsep.application.delayless import delayless_spec
+
+    paper = Path(__file__).resolve().parents[2] / "examples" / "paper.toml"
+    specs = {"built-in": default_config().spec, "paper.toml": load_config(paper).spec}
+    specs.update({f"delayless on {k}": delayless_spec(s) for k, s in list(specs.items())})
+    for name, spec in specs.items():
+        plan = validate(frequency_separation(spec).graph)
+        yield name, generate(plan, True)[0]
+
+
+def test_the_shipped_graphs_call_no_kernel_at_every_sample():
+    """Every update kernel of the shipped graphs stays under the compiler's inlining threshold
+    (``CALL_ABOVE``): one kernel called instead of inlined (a supervised delayless part's
+    update grown past it) made the delayless loop about 25 % slower."""
+    for name, source in _loops():
+        assert ".called" not in source, name

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from freqsep import blocks
+from freqsep.blocks import BlockError
 
 N = 300
 
@@ -98,3 +99,41 @@ def test_arithmetic_parameter_errors_name_block_and_parameter(make, kind, param)
         make()
     assert isinstance(info.value, ValueError)
     assert kind in str(info.value) and f"'{param}'" in str(info.value)
+
+
+def test_revised_sum_sums_again_only_when_the_revision_changes(run_block):
+    """``Sum(revised=True)``: the signed sum at every sample where ``revision`` differs from the
+    sample before (and at the first), else the last sum, whatever the inputs did."""
+    n, w = 60, 3
+    rng = np.random.default_rng(4)
+    u0, u1 = rng.standard_normal((n, w)), rng.standard_normal((n, w))
+    revision = np.repeat(np.arange(n // 4), 4).astype(float)  # changes every 4th sample
+    out = run_block(
+        blocks.Sum("+-", width=w, revised=True), {"in0": u0, "in1": u1, "revision": revision}, n
+    )["out"]
+    last = np.maximum.accumulate(np.where(np.r_[True, np.diff(revision) != 0], np.arange(n), 0))
+    np.testing.assert_array_equal(out, (u0 - u1)[last])
+
+
+def test_revised_sum_contract_and_arguments(check_contract):
+    """The contract, with a revision at every sample; the perturbed revision is the one that
+    does not change at the checked sample (n // 2), so the output stays the last sum there."""
+    n = 400
+    rng = np.random.default_rng(5)
+    revision = np.arange(n, dtype=float)
+    held = revision.copy()
+    held[n // 2] = held[n // 2 - 1]
+    check_contract(
+        lambda: blocks.Sum("++", width=2, revised=True),
+        {
+            "in0": rng.standard_normal((n, 2)),
+            "in1": rng.standard_normal((n, 2)),
+            "revision": revision,
+        },
+        n=n,
+        perturb={"revision": held},
+    )
+    with pytest.raises(BlockError, match="'revised'"):
+        blocks.Sum("++", revised=True)  # scalars: nothing to save
+    with pytest.raises(BlockError, match="'revised'"):
+        blocks.Sum("++", width=2, revised=1)

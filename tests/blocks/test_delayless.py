@@ -317,36 +317,47 @@ def test_rls_watched_part_adapts_only_where_its_band_holds_vibration(run_block, 
         assert np.all(np.any(theta[w + 2 : w + 1_000] != 0.0, axis=1))
 
 
-def test_rls_watched_part_contract(check_contract):
-    """The block contract of a watched part, with windows short enough that the band watch
-    judges, probes and follows a mute and a reset within the run."""
-    n, w = 7_000, 1_200
+def _watched_run(n: int, w: int) -> dict[str, np.ndarray]:
+    """A watched part's inputs (slot 1 of 2 bands, windows of ``w``): its band's PES tripled
+    from ``2 w`` on (a harmful window), a PlantWatch mute over ``[3 w, 4 w)`` and a reset at
+    ``4 w``; the region's schedule done from ``2 w``."""
     rng = np.random.default_rng(3)
     bands = rng.standard_normal((n, 2)) * np.r_[np.ones(2 * w), 3.0 * np.ones(n - 2 * w)][:, None]
     command = np.zeros(n)
     command[3 * w : 4 * w] = blocks.plantwatch.MUTE
     command[4 * w] = blocks.plantwatch.RESET
+    return {
+        "a": rng.standard_normal(n),
+        "x": rng.standard_normal(n),
+        "e": bands[:, 1],
+        "y": rng.standard_normal(n),
+        "w": rng.standard_normal((n, 4)),
+        "enable": np.ones(n),
+        "excited": np.zeros(n),
+        "bands": bands,
+        "command": command,
+        "region": np.where(np.arange(n) < 2 * w, 0.0, 2.0),
+    }
+
+
+def _watched_part(w: int, **kw) -> blocks.DelaylessRegionFxRLS:
+    return blocks.DelaylessRegionFxRLS(
+        _orthonormal(4, 3, 0),
+        lam=0.99,
+        supervisor_window=w,
+        supervisor_bands=2,
+        supervisor_slot=1,
+        **kw,
+    )
+
+
+def test_rls_watched_part_contract(check_contract):
+    """The block contract of a watched part, with windows short enough that the band watch
+    judges, probes and follows a mute and a reset within the run."""
+    n, w = 7_000, 1_200
     check_contract(
-        lambda: blocks.DelaylessRegionFxRLS(
-            _orthonormal(4, 3, 0),
-            lam=0.99,
-            every=1,
-            supervisor_window=w,
-            supervisor_bands=2,
-            supervisor_slot=1,
-        ),
-        {
-            "a": rng.standard_normal(n),
-            "x": rng.standard_normal(n),
-            "e": bands[:, 1],
-            "y": rng.standard_normal(n),
-            "w": rng.standard_normal((n, 4)),
-            "enable": np.ones(n),
-            "excited": np.zeros(n),
-            "bands": bands,
-            "command": command,
-            "region": np.where(np.arange(n) < 2 * w, 0.0, 2.0),
-        },
+        lambda: _watched_part(w, every=1),
+        _watched_run(n, w),
         n=n,
         later_effect={
             "bands": None,
@@ -356,3 +367,28 @@ def test_rls_watched_part_contract(check_contract):
             "region": None,
         },
     )
+
+
+def test_rls_part_theta_output_is_the_taps_of_the_previous_sample(make_rig):
+    """``theta_out`` is copied from the taps only after an update changed them (a step, a
+    probe's or a mute's start or end, a strike): at every sample of a watched run with probes,
+    a mute and a reset, the ``theta`` output equals the taps the previous sample left (the
+    state), and ``revision`` grows at every sample where the output changed. (Rechecks after
+    every good window: an innocent probe at 2,400, a mute at 3,600, a reset at 4,800 and a
+    guilty probe at 7,200.)"""
+    n, w = 12_000, 1_200
+    block = _watched_part(w, every=2, supervisor_recheck=1)
+    ins = _watched_run(n, w)
+    rig = make_rig(block)
+    theta, revision, taps = np.zeros((n, 4)), np.zeros(n), np.zeros((n + 1, 4))
+    taps[0] = rig.state()["theta"]
+    for k in range(n):
+        out = rig.run(1, {p: v[k : k + 1] for p, v in ins.items()})
+        theta[k], revision[k] = out["theta"][0], out["revision"][0]
+        taps[k + 1] = rig.state()["theta"]
+    np.testing.assert_array_equal(theta, taps[:-1])
+    state = rig.state()
+    assert state["sup_probes"][0] >= 2 and state["sup_events"][0] >= 2
+    changed = np.any(np.diff(theta, axis=0) != 0.0, axis=1)
+    assert changed.sum() > 100 and np.all(np.diff(revision)[changed] >= 1.0)
+    assert np.all(np.diff(revision) >= 0.0)
