@@ -226,6 +226,11 @@ class Block:
                 return f"state '{key}'"
         return None
 
+    def state_written(self, key: str, state: dict[str, np.ndarray]) -> None:
+        """Called after ``Simulation.set_state`` overwrote ``state[key]``: a block whose output
+        kernel caches values computed from that state (an output buffer copied only after a
+        change) marks the cache stale here. The default does nothing."""
+
     def feed(
         self, data: np.ndarray, k0: int, params: dict[str, np.ndarray], state: dict[str, np.ndarray]
     ) -> None:

@@ -455,6 +455,10 @@ class DelaylessRegionFxRLS(Block):
     input_band = "fullband"
     """The ``a`` input this block expects: the full-band accelerometer (the builder wires it)."""
 
+    def state_written(self, key: str, state: dict[str, np.ndarray]) -> None:
+        if key == "theta":
+            state["taps_dirty"][0] = 1  # the theta output copies the new taps at the next sample
+
     def __init__(
         self,
         basis,

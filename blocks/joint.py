@@ -93,6 +93,10 @@ class CrossCorrelationIdentifier(Block):
 
     update_kernel = _xcorr_update
 
+    def state_written(self, key: str, state: dict[str, np.ndarray]) -> None:
+        if key in ("c", "sww"):
+            state["dirty"][0] = 1  # g is computed again at the next sample
+
     def __init__(self, taps: int = 128, level: float | None = 1.0, *, fs=None) -> None:
         self.taps = whole(self, "taps", taps, 1)
         varying = level is None

@@ -77,6 +77,7 @@ class Simulation:
         if key not in self._state[name]:
             raise KeyError(f"block '{name}' has no state '{key}' ({', '.join(self._state[name])})")
         np.copyto(self._state[name][key], value)
+        self.blocks[name].state_written(key, self._state[name])
 
     @property
     def samples(self) -> int:

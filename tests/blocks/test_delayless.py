@@ -392,3 +392,29 @@ def test_rls_part_theta_output_is_the_taps_of_the_previous_sample(make_rig):
     changed = np.any(np.diff(theta, axis=0) != 0.0, axis=1)
     assert changed.sum() > 100 and np.all(np.diff(revision)[changed] >= 1.0)
     assert np.all(np.diff(revision) >= 0.0)
+
+
+def test_rls_part_taps_written_by_set_state_reach_the_outputs(make_rig):
+    """Taps written with ``Simulation.set_state`` are the ``theta`` output, and the taps of
+    ``u``, from the next sample on, as when the update changes them (no stale cache)."""
+    n, L = 40, 4
+    ins = {
+        "a": _x(2 * n, 1),
+        "x": _x(2 * n, 2),
+        "e": _x(2 * n, 3),
+        "y": np.zeros(2 * n),
+        "w": np.zeros((2 * n, L)),
+        "enable": np.zeros(2 * n),  # not adapting: only set_state changes the taps
+        "excited": np.zeros(2 * n),
+    }
+    rig = make_rig(blocks.DelaylessRegionFxRLS(_orthonormal(L, 3, 0), supervisor_window=0))
+    first = rig.run(n, {p: v[:n] for p, v in ins.items()})
+    assert np.all(first["theta"] == 0.0)
+    taps = np.array([0.5, -0.25, 0.125, 2.0])
+    rig.sim.set_state("dut", "theta", taps)
+    out = rig.run(n, {p: v[n:] for p, v in ins.items()})
+    np.testing.assert_array_equal(out["theta"], np.tile(taps, (n, 1)))
+    a = ins["a"]
+    want = [taps @ a[k - np.arange(L)] for k in range(n, 2 * n)]
+    np.testing.assert_allclose(out["u"], want, rtol=1e-12)
+    assert out["revision"][0] == first["revision"][-1] + 1

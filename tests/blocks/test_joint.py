@@ -59,6 +59,24 @@ def test_cross_correlation_identifier_holds_when_disabled():
     assert np.all(rec["g"][151:] == rec["g"][151])
 
 
+def test_cross_correlation_identifier_sums_written_by_set_state_reach_the_output():
+    """``g = c / (level s)`` is cached between updates; sums written with
+    ``Simulation.set_state`` while disabled are the output from the next sample on."""
+    n, T = 50, 4
+    g = graphs.Graph(fs=FS)
+    g.add("z", blocks.Constant(0.0))
+    g.add("id", blocks.CrossCorrelationIdentifier(T, 2.0))
+    for p in ("e", "w", "enable"):
+        g.connect("z", f"id.{p}")
+    g.add("g", blocks.Probe())
+    g.connect("id.g", "g")
+    sim = g.compile()
+    assert np.all(sim.run(n)["g"] == 0.0)
+    sim.set_state("id", "c", [1.0, -2.0, 0.5, 4.0])
+    sim.set_state("id", "sww", [0.25])
+    np.testing.assert_array_equal(sim.run(n)["g"], np.tile([2.0, -4.0, 1.0, 8.0], (n, 1)))
+
+
 @pytest.mark.parametrize("every, span", [(1, 1), (4, 2), (16, 4), (5, 5), (3, 7)])
 def test_fir_reference_equals_lfilter_where_it_is_read(every, span):
     """Enabled, x = lfilter(g, 1, a) at the samples a step every ``every`` samples reads
