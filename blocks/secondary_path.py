@@ -19,21 +19,28 @@ def _ospm_output(k, p, s):
 
 @kernel
 def _ospm_update(k, p, s, v, e, enable):
-    g, vl, vh = s.g, s.v_line, s.v_head
     if enable > 0.5:
-        # phi_v(k)_j = v(k - j), j = D .. T-1 (line[h + j - 1] = v(k - j) for j >= 1)
-        D = p.delay[0]
-        y = 0.0
-        nrm = p.delta[0]
-        for j in range(D, g.shape[0]):
-            vj = v if j == 0 else vl[np.uint64(vh[0] + j - 1)]
-            y += g[j] * vj
-            nrm += vj * vj
-        c = p.mu[0] * (e - y) / nrm
-        for j in range(D, g.shape[0]):
-            vj = v if j == 0 else vl[np.uint64(vh[0] + j - 1)]
-            g[j] += c * vj
-    line_push(vl, vh, v)
+        _ospm_step(p, s, v, e)
+    line_push(s.v_line, s.v_head, v)
+
+
+@kernel
+def _ospm_step(p, s, v, e):
+    # a kernel of its own, so that the update stays under the graph compiler's inlining
+    # threshold (graphs.compiler.CALL_ABOVE) and is inlined, not called, at every sample
+    g, vl, vh = s.g, s.v_line, s.v_head
+    # phi_v(k)_j = v(k - j), j = D .. T-1 (line[h + j - 1] = v(k - j) for j >= 1)
+    D = p.delay[0]
+    y = 0.0
+    nrm = p.delta[0]
+    for j in range(D, g.shape[0]):
+        vj = v if j == 0 else vl[np.uint64(vh[0] + j - 1)]
+        y += g[j] * vj
+        nrm += vj * vj
+    c = p.mu[0] * (e - y) / nrm
+    for j in range(D, g.shape[0]):
+        vj = v if j == 0 else vl[np.uint64(vh[0] + j - 1)]
+        g[j] += c * vj
 
 
 class OnlineSecondaryPath(Block):

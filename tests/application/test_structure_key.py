@@ -63,19 +63,26 @@ def test_automatic_compile_mode(monkeypatch):
 
 
 def _loops():
-    """The generated loops (kernels inlined) of the built-in run, ``examples/paper.toml`` and
-    the delayless controller on both."""
+    """The generated loops (kernels inlined) of the built-in run, ``examples/paper.toml``, the
+    delayless controller on both and the full-band baselines."""
     from pathlib import Path
 
+    import numpy as np
+
+    from freqsep.application.baselines import fullband_graph
     from freqsep.application.config import load_config
     from freqsep.application.delayless import delayless_spec
 
     paper = Path(__file__).resolve().parents[2] / "examples" / "paper.toml"
     specs = {"built-in": default_config().spec, "paper.toml": load_config(paper).spec}
     specs.update({f"delayless on {k}": delayless_spec(s) for k, s in list(specs.items())})
-    for name, spec in specs.items():
-        plan = validate(frequency_separation(spec).graph)
-        yield name, generate(plan, True)[0]
+    graphs = {name: frequency_separation(spec).graph for name, spec in specs.items()}
+    zeros = np.zeros(1_000)
+    for algorithm in ("fxlms", "fxrls", "fxrls_oracle"):
+        acts = specs["paper.toml"].actuators
+        graphs[algorithm] = fullband_graph(acts, zeros, zeros, algorithm=algorithm).graph
+    for name, graph in graphs.items():
+        yield name, generate(validate(graph), True)[0]
 
 
 def test_the_shipped_graphs_call_no_kernel_at_every_sample():
