@@ -226,6 +226,14 @@ class Block:
                 return f"state '{key}'"
         return None
 
+    def packed_head(self, n_args: int) -> int:
+        """How many of a kernel's ``n_args`` input arguments go into the packed tuple (0: none,
+        the block does not pack its inputs or the kernel gets none): all of them, or the first
+        ``packed_count``."""
+        if not self.packed_inputs or n_args == 0:
+            return 0
+        return n_args if self.packed_count is None else self.packed_count
+
     def state_written(self, key: str, state: dict[str, np.ndarray]) -> None:
         """Called after ``Simulation.set_state`` overwrote ``state[key]``: a block whose output
         kernel caches values computed from that state (an output buffer copied only after a

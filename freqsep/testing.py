@@ -175,10 +175,8 @@ def _check_signatures(block: blocks.Block) -> None:
         if any(p.kind is p.VAR_POSITIONAL for p in params):
             continue
         ports = [p.name for p in block.inputs if p.feedthrough or not ft_only]
-        want = 3 + len(ports)
-        if block.packed_inputs and ports:
-            m = len(ports) if block.packed_count is None else block.packed_count
-            want = 3 + 1 + len(ports) - m
+        m = block.packed_head(len(ports))
+        want = 3 + len(ports) - m + (1 if m else 0)
         if len(params) != want:
             which = "feedthrough inputs" if ft_only else "inputs"
             raise _fail(
@@ -192,8 +190,8 @@ def _check_signatures(block: blocks.Block) -> None:
 
 def _call_args(block, k, p, s, values, feedthrough_only: bool) -> list:
     vals = [values[port.name] for port in block.inputs if port.feedthrough or not feedthrough_only]
-    if block.packed_inputs and vals:
-        m = len(vals) if block.packed_count is None else block.packed_count
+    m = block.packed_head(len(vals))
+    if m:
         vals = [tuple(vals[:m]), *vals[m:]]
     return [k, p, s, *vals]
 

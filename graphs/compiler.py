@@ -129,8 +129,8 @@ def generate(plan: Plan, inline: bool = True) -> tuple[str, list[str], list[tupl
         vals = [
             var[plan.driver[(n, p.name)]] for p in blocks[n].inputs if p.feedthrough or not only_ft
         ]
-        if blocks[n].packed_inputs and vals:
-            m = len(vals) if blocks[n].packed_count is None else blocks[n].packed_count
+        m = blocks[n].packed_head(len(vals))
+        if m:
             return ["(" + "".join(v + ", " for v in vals[:m]) + ")", *vals[m:]]
         return vals
 
