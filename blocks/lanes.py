@@ -6,9 +6,10 @@ and its SLP vectorizer, which would pack four independent scalar sums, is off (N
 it after miscompilations). These intrinsics emit the ``<4 x double>`` multiplies and adds
 directly: lane ``r`` is exactly the scalar sum ``acc_r``, in the same order, with no fused
 multiply-add (an IEEE multiply, then an IEEE add, as in the scalar loop), so the results are
-the same to the last bit (``tests/blocks/test_lanes.py``). A vector load reads four
-consecutive float64 values from any 8-byte aligned address; the callers keep every load
-inside its array.
+the same to the last bit (``tests/blocks/test_lanes.py``). :func:`lane_axpy16` keeps sixteen
+such sums in four vectors, updated side by side (four independent chains of adds). A vector
+load reads four consecutive float64 values from any 8-byte aligned address; the callers keep
+every load inside its array.
 """
 
 from __future__ import annotations
@@ -83,5 +84,45 @@ def lane_axpy4(typingctx, init, a, a0, stride, x, x0, count):
             vx = builder.shuffle_vector(vx, ir.Constant(_V4, ir.Undefined), _SPLAT)
             builder.store(builder.fadd(builder.load(acc), builder.fmul(va, vx)), acc)
         return _lanes(context, builder, builder.load(acc))
+
+    return sig, codegen
+
+
+_LANES16 = types.UniTuple(types.float64, 16)
+
+
+@intrinsic
+def lane_axpy16(typingctx, init, a, a0, stride, x, x0, count):
+    """:func:`lane_axpy4` for sixteen sums at once, in four vectors updated side by side:
+    ``acc_r = init_r + sum_{j < count} a[a0 + j stride + r] * x[x0 + j]``, r = 0..15, each
+    summed in the order of ``j``. Four independent chains of vector multiply-adds instead of
+    one: sixteen filters (or sixteen columns of a matrix) on one signal in about the time of
+    four. ``a0 + (count - 1) stride + 16 <= len(a)``, ``x0 + count <= len(x)``; ``init`` is a
+    16-tuple of float64. Returns the sixteen sums."""
+    sig = _LANES16(init, a, a0, stride, x, x0, count)
+
+    def codegen(context, builder, signature, args):
+        aa = context.make_array(signature.args[1])(context, builder, args[1])
+        xa = context.make_array(signature.args[4])(context, builder, args[4])
+        accs = []
+        for q in range(4):
+            v = ir.Constant(_V4, ir.Undefined)
+            for r in range(4):
+                item = builder.extract_value(args[0], 4 * q + r)
+                v = builder.insert_element(v, item, ir.Constant(_I32, r))
+            accs.append(cgutils.alloca_once_value(builder, v))
+        with cgutils.for_range(builder, args[6]) as loop:
+            row = builder.add(args[2], builder.mul(loop.index, args[3]))
+            xj = builder.load(builder.gep(xa.data, [builder.add(args[5], loop.index)]))
+            vx = builder.insert_element(ir.Constant(_V4, ir.Undefined), xj, ir.Constant(_I32, 0))
+            vx = builder.shuffle_vector(vx, ir.Constant(_V4, ir.Undefined), _SPLAT)
+            for q in range(4):
+                va = _load4(builder, aa.data, builder.add(row, ir.Constant(_I64, 4 * q)))
+                builder.store(builder.fadd(builder.load(accs[q]), builder.fmul(va, vx)), accs[q])
+        items = []
+        for q in range(4):
+            v = builder.load(accs[q])
+            items += [builder.extract_element(v, ir.Constant(_I32, r)) for r in range(4)]
+        return context.make_tuple(builder, _LANES16, items)
 
     return sig, codegen

@@ -213,6 +213,42 @@ def test_rls_output_and_update_are_the_documented_equations(run_block, every):
     np.testing.assert_allclose(out["u"], u, rtol=1e-9, atol=1e-9)
 
 
+@pytest.mark.parametrize(
+    ("n", "m"), [(64, 16), (64, 23), (40, 36), (9, 7), (5, 1), (1, 1), (12, 4), (17, 16)]
+)
+def test_band_regressor_and_taps_are_the_scalar_sums_bit_for_bit(n, m):
+    """The part's two long sums (the regressor sixteen or four columns at a time in vector
+    lanes, the rest one by one) give the scalar loops' results to the last bit:
+    ``z_col = V[0, col] x + V[1, col] x(k-1) + ...`` and
+    ``theta_j = ((0 + Vt[0, j] c_0) + Vt[1, j] c_1) + ...``, in those orders."""
+    from freqsep.blocks.delayless import _band_regressor, _taps_from_coefficients
+    from freqsep.blocks.lines import line_push, line_state
+
+    rng = np.random.default_rng(n * 100 + m)
+    V = rng.standard_normal((n, m))
+    line, head = line_state(n - 1)
+    for v in rng.standard_normal(3 * n):
+        line_push(line, head, v)
+    x = float(rng.standard_normal())
+    past = [float(line[head[0] + j - 1]) for j in range(1, n)]
+    z = np.full(m, np.nan)
+    _band_regressor(V, x, line, head, z)
+    for col in range(m):
+        acc = float(V[0, col]) * x
+        for j in range(1, n):
+            acc += float(V[j, col]) * past[j - 1]
+        assert z[col] == acc
+    c = rng.standard_normal(m)
+    Vt = np.ascontiguousarray(V.T)
+    theta = np.full(n, np.nan)
+    _taps_from_coefficients(theta, Vt, c)
+    for j in range(n):
+        acc = 0.0
+        for col in range(m):
+            acc += float(Vt[col, j]) * float(c[col])
+        assert theta[j] == acc
+
+
 def test_rls_part_solves_the_regression_at_once_and_keeps_to_its_basis():
     """With the exact model the modified error is an exact regression: RLS reaches the
     optimum in a few hundred samples (NLMS needs thousands). In a basis that holds only part

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from freqsep.blocks.lanes import lane_axpy4, lane_dot4
+from freqsep.blocks.lanes import lane_axpy4, lane_axpy16, lane_dot4
 
 
 @njit
@@ -17,6 +17,11 @@ def _dot4(init, c, c0, x, x0, groups):
 @njit
 def _axpy4(init, a, a0, stride, x, x0, count):
     return lane_axpy4(init, a, a0, stride, x, x0, count)
+
+
+@njit
+def _axpy16(init, a, a0, stride, x, x0, count):
+    return lane_axpy16(init, a, a0, stride, x, x0, count)
 
 
 def _spread(rng, n):
@@ -37,21 +42,22 @@ def test_lane_dot4_is_four_scalar_sums(groups):
         assert _dot4(init, c, c0, x, x0, groups) == tuple(want)
 
 
-@pytest.mark.parametrize("count", [0, 1, 2, 5, 64])
-@pytest.mark.parametrize("stride", [4, 8, 12])
-def test_lane_axpy4_is_four_scalar_sums(count, stride):
-    rng = np.random.default_rng(count * 10 + stride)
-    for _ in range(10):
-        a0 = int(rng.integers(0, stride - 3))
-        a = _spread(rng, a0 + max(count, 1) * stride + 4)
+@pytest.mark.parametrize("count", [0, 1, 2, 5, 63, 64])
+@pytest.mark.parametrize(("width", "stride"), [(4, 4), (4, 8), (4, 12), (16, 16), (16, 20)])
+def test_lane_axpy_is_width_scalar_sums(width, count, stride):
+    axpy = {4: _axpy4, 16: _axpy16}[width]
+    rng = np.random.default_rng(count * 100 + stride + width)
+    for _ in range(8):
+        a0 = int(rng.integers(0, stride - width + 1))
+        a = _spread(rng, a0 + max(count, 1) * stride + width)
         x = _spread(rng, count + 7)
         x0 = int(rng.integers(0, 7))
-        init = tuple(float(v) for v in _spread(rng, 4))
+        init = tuple(float(v) for v in _spread(rng, width))
         want = list(init)
         for j in range(count):
-            for r in range(4):
+            for r in range(width):
                 want[r] += a[a0 + j * stride + r] * x[x0 + j]
-        assert _axpy4(init, a, a0, stride, x, x0, count) == tuple(want)
+        assert axpy(init, a, a0, stride, x, x0, count) == tuple(want)
 
 
 def test_lanes_round_as_separate_multiply_and_add():
@@ -62,3 +68,5 @@ def test_lanes_round_as_separate_multiply_and_add():
     want = (1.0 + eps) * (1.0 + eps) - 1.0
     assert _dot4(init, c, 0, c, 0, 1) == (want,) * 4
     assert _axpy4(init, c, 0, 4, c, 0, 1) == (want,) * 4
+    c16 = np.full(16, 1.0 + eps)
+    assert _axpy16((-1.0,) * 16, c16, 0, 16, c16, 0, 1) == (want,) * 16
