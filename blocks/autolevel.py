@@ -42,14 +42,11 @@ def _measure(p, s, gate, r, v):
     measure, and every ``every`` samples scale its level. Compiled on its own and called only
     then, so that the per-sample update stays under the graph compiler's inlining threshold
     (:data:`~freqsep.graphs.compiler.CALL_ABOVE`)."""
-    n = p.mine.shape[0]
     if r != s.current[0]:
         s.current[0] = r
         s.acc[0] = 0.0
         s.count[0] = 0
-    if not (0 <= r < n and p.mine[r] == 1 and gate > 0.0):
-        return
-    if s.elapsed[r] >= p.settle[0]:
+    if not (gate > 0.0 and _settling(p, s, r)):
         return
     s.elapsed[r] += 1
     s.acc[0] += v[r] * v[r]
