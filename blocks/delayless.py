@@ -17,7 +17,7 @@ from .base import (
     whole,
 )
 from .fxnlms import fir_on_line_output
-from .lanes import lane_axpy4, lane_axpy16
+from .lanes import lane_axpy4, lane_axpy16, store16, transposed_times
 from .lines import line_dot, line_push, line_state
 from .rls import rls_settings, rls_step
 from .supervision import (
@@ -271,19 +271,6 @@ def _rls_part_output(k, p, s, a):
     return (line_dot(theta, a, s.a_line, s.a_head), out, s.revision[0])
 
 
-_ZEROS16 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-
-
-@kernel
-def _put16(out, at, v):
-    # out[at : at + 16] = v, element by element: with a loop over the tuple's items (and a
-    # zero tuple made as (0.0,) * 16) _taps_from_coefficients measured 4x slower
-    out[at], out[at + 1], out[at + 2], out[at + 3] = v[0], v[1], v[2], v[3]
-    out[at + 4], out[at + 5], out[at + 6], out[at + 7] = v[4], v[5], v[6], v[7]
-    out[at + 8], out[at + 9], out[at + 10], out[at + 11] = v[8], v[9], v[10], v[11]
-    out[at + 12], out[at + 13], out[at + 14], out[at + 15] = v[12], v[13], v[14], v[15]
-
-
 @kernel(inline=False)
 def _band_regressor(V, x, xl, xh, z):
     """``z = V' phi``, ``phi = [x(k), x(k-1), ...]`` (the past samples in the line): each
@@ -300,7 +287,7 @@ def _band_regressor(V, x, xl, xh, z):
             V[0, col + 8] * x, V[0, col + 9] * x, V[0, col + 10] * x, V[0, col + 11] * x,
             V[0, col + 12] * x, V[0, col + 13] * x, V[0, col + 14] * x, V[0, col + 15] * x,
         )  # fmt: skip
-        _put16(z, col, lane_axpy16(init, V, m + col, m, xl, h, n - 1))
+        store16(z, col, lane_axpy16(init, V, m + col, m, xl, h, n - 1))
         col += 16
     while col + 4 <= m:
         init4 = (V[0, col] * x, V[0, col + 1] * x, V[0, col + 2] * x, V[0, col + 3] * x)
@@ -396,19 +383,9 @@ def _coefficients(c, V, theta):
 def _taps_from_coefficients(theta, Vt, c):
     """``theta = V c`` from ``Vt = V'`` (``m x L``, contiguous rows): each tap
     ``theta_j = ((0 + Vt[0, j] c_0) + Vt[1, j] c_1) + ...`` summed in the order of the
-    columns, sixteen taps at a time in vector lanes
-    (:func:`~freqsep.blocks.lanes.lane_axpy16`), the taps past those column by column."""
-    m, n = Vt.shape
-    j = 0
-    while j + 16 <= n:
-        _put16(theta, j, lane_axpy16(_ZEROS16, Vt, j, n, c, 0, m))
-        j += 16
-    for t in range(j, n):
-        theta[t] = 0.0
-    for col in range(m):
-        cc = c[col]
-        for t in range(j, n):
-            theta[t] += Vt[col, t] * cc
+    columns, sixteen or four taps at a time in vector lanes
+    (:func:`~freqsep.blocks.lanes.transposed_times`)."""
+    transposed_times(Vt, c, theta)
 
 
 @kernel(inline=False)

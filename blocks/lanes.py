@@ -7,7 +7,10 @@ it after miscompilations). These intrinsics emit the ``<4 x double>`` multiplies
 directly: lane ``r`` is exactly the scalar sum ``acc_r``, in the same order, with no fused
 multiply-add (an IEEE multiply, then an IEEE add, as in the scalar loop), so the results are
 the same to the last bit (``tests/blocks/test_lanes.py``). :func:`lane_axpy16` keeps sixteen
-such sums in four vectors, updated side by side (four independent chains of adds). A vector
+such sums in four vectors, updated side by side (four independent chains of adds);
+:func:`store16` writes its sixteen results out. Users: ``line_dot``, the FIR bank, the delayless
+parts' regressor, and :func:`transposed_times` (the delayless parts' taps ``V c``, the RLS
+step's ``P phi``). A vector
 load reads four consecutive float64 values from any 8-byte aligned address; the callers keep
 every load inside its array.
 """
@@ -18,6 +21,8 @@ from llvmlite import ir
 from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
+
+from .base import kernel
 
 _V4 = ir.VectorType(ir.DoubleType(), 4)
 _I32 = ir.IntType(32)
@@ -38,6 +43,13 @@ def _lanes(context, builder, v):
     return context.make_tuple(builder, _LANES, items)
 
 
+def _contiguous(*arrays) -> bool:
+    # the codegen indexes the arrays' data as flat: C-contiguous float64 only (else no typing)
+    return all(
+        isinstance(a, types.Array) and a.layout == "C" and a.dtype == types.float64 for a in arrays
+    )
+
+
 def _load4(builder, data, index):
     return builder.load(builder.bitcast(builder.gep(data, [index]), _V4.as_pointer()), align=8)
 
@@ -48,6 +60,8 @@ def lane_dot4(typingctx, init, c, c0, x, x0, groups):
     lane summed in the order of ``g`` (four interleaved partial sums of a dot product).
     ``c``, ``x``: C-contiguous float64 arrays with ``c0 + 4 groups <= len(c)`` and
     ``x0 + 4 groups <= len(x)``; ``c0``, ``x0``, ``groups``: int64. Returns the four sums."""
+    if not _contiguous(c, x):
+        return None
     sig = _LANES(init, c, c0, x, x0, groups)
 
     def codegen(context, builder, signature, args):
@@ -71,6 +85,8 @@ def lane_axpy4(typingctx, init, a, a0, stride, x, x0, count):
     side, ``x`` the signal's samples). ``a``, ``x``: C-contiguous float64 arrays with
     ``a0 + (count - 1) stride + 4 <= len(a)`` and ``x0 + count <= len(x)``; the integers
     int64. Returns the four sums."""
+    if not _contiguous(a, x):
+        return None
     sig = _LANES(init, a, a0, stride, x, x0, count)
 
     def codegen(context, builder, signature, args):
@@ -99,6 +115,8 @@ def lane_axpy16(typingctx, init, a, a0, stride, x, x0, count):
     one: sixteen filters (or sixteen columns of a matrix) on one signal in about the time of
     four. ``a0 + (count - 1) stride + 16 <= len(a)``, ``x0 + count <= len(x)``; ``init`` is a
     16-tuple of float64. Returns the sixteen sums."""
+    if not _contiguous(a, x):
+        return None
     sig = _LANES16(init, a, a0, stride, x, x0, count)
 
     def codegen(context, builder, signature, args):
@@ -126,3 +144,40 @@ def lane_axpy16(typingctx, init, a, a0, stride, x, x0, count):
         return context.make_tuple(builder, _LANES16, items)
 
     return sig, codegen
+
+
+ZEROS16 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+"""Sixteen zero sums: the ``init`` of a :func:`lane_axpy16` that starts from zero (written out:
+a zero tuple made as ``(0.0,) * 16`` measured 4x slower in the taps kernel)."""
+
+
+@kernel
+def store16(out, at, v):
+    """``out[at : at + 16] = v`` (a 16-tuple, :func:`lane_axpy16`'s sums), element by element: with
+    a loop over the tuple's items the delayless taps kernel measured 4x slower."""
+    out[at], out[at + 1], out[at + 2], out[at + 3] = v[0], v[1], v[2], v[3]
+    out[at + 4], out[at + 5], out[at + 6], out[at + 7] = v[4], v[5], v[6], v[7]
+    out[at + 8], out[at + 9], out[at + 10], out[at + 11] = v[8], v[9], v[10], v[11]
+    out[at + 12], out[at + 13], out[at + 14], out[at + 15] = v[12], v[13], v[14], v[15]
+
+
+@kernel
+def transposed_times(A, x, out):
+    """``out = A' x`` for an ``(m, n)`` C-contiguous ``A``: ``out_i = sum_j A[j, i] x_j`` summed in
+    the order of ``j``. Sixteen, then four, columns at a time in vector lanes (the sums stay in
+    registers, side by side), the columns past those together in memory."""
+    m, n = A.shape
+    i0 = 0
+    while i0 + 16 <= n:
+        store16(out, i0, lane_axpy16(ZEROS16, A, i0, n, x, 0, m))
+        i0 += 16
+    while i0 + 4 <= n:
+        a0, a1, a2, a3 = lane_axpy4((0.0, 0.0, 0.0, 0.0), A, i0, n, x, 0, m)
+        out[i0], out[i0 + 1], out[i0 + 2], out[i0 + 3] = a0, a1, a2, a3
+        i0 += 4
+    for i in range(i0, n):
+        out[i] = 0.0
+    for j in range(m):
+        xj = x[j]
+        for i in range(i0, n):
+            out[i] += A[j, i] * xj

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Block, Port, fail, float_array, kernel, positive_float, whole
+from .lanes import transposed_times
 from .values import as_array
 
 _DEN_FLOOR = 1e-300
@@ -18,15 +19,10 @@ def rls_step(theta, P, phi, e, lam, trace_max, Pphi):
     only happens if P has lost positive definiteness or phi is not finite.
     """
     n = theta.shape[0]
-    # P is symmetric (every update below keeps it so, bit for bit), so P phi is accumulated
-    # column by column, P[j, i] phi_j in the order of j: the same sums as row by row, but with
-    # no reduction in the inner loop, which vectorizes; likewise the whole square is updated
-    for i in range(n):
-        Pphi[i] = 0.0
-    for j in range(n):
-        pj = phi[j]
-        for i in range(n):
-            Pphi[i] += P[j, i] * pj
+    # P is symmetric (every update below keeps it so, bit for bit), so P phi = P' phi is
+    # accumulated column by column, sixteen or four columns at a time in vector lanes
+    # (transposed_times), with no reduction inside a sum's chain; the whole square is updated
+    transposed_times(P, phi, Pphi)
     den = lam
     for i in range(n):
         den += phi[i] * Pphi[i]

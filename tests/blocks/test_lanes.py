@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from freqsep.blocks.lanes import lane_axpy4, lane_axpy16, lane_dot4
+from freqsep.blocks.lanes import lane_axpy4, lane_axpy16, lane_dot4, transposed_times
 
 
 @njit
@@ -60,6 +60,28 @@ def test_lane_axpy_is_width_scalar_sums(width, count, stride):
         assert axpy(init, a, a0, stride, x, x0, count) == tuple(want)
 
 
+@njit
+def _transposed_times(A, x, out):
+    transposed_times(A, x, out)
+
+
+@pytest.mark.parametrize(
+    ("m", "n"),
+    [(1, 1), (3, 2), (16, 16), (16, 4), (5, 17), (64, 16), (16, 64), (7, 23), (128, 128)],
+)
+def test_transposed_times_is_the_column_sums_in_order(m, n):
+    # out_i = ((0 + A[0, i] x_0) + A[1, i] x_1) + ..., lanes of 16, then 4, then the rest
+    rng = np.random.default_rng(m * 1000 + n)
+    A, x = _spread(rng, m * n).reshape(m, n), _spread(rng, m)
+    want = [0.0] * n
+    for i in range(n):
+        for j in range(m):
+            want[i] += float(A[j, i]) * float(x[j])
+    out = np.full(n, np.nan)
+    _transposed_times(A, x, out)
+    assert out.tolist() == want
+
+
 def test_lanes_round_as_separate_multiply_and_add():
     # a fused multiply-add would keep c*x exact before the add: (1 + 2^-30)^2 - 1 differs
     eps = 2.0**-30
@@ -70,3 +92,17 @@ def test_lanes_round_as_separate_multiply_and_add():
     assert _axpy4(init, c, 0, 4, c, 0, 1) == (want,) * 4
     c16 = np.full(16, 1.0 + eps)
     assert _axpy16((-1.0,) * 16, c16, 0, 16, c16, 0, 1) == (want,) * 16
+
+
+def test_lanes_refuse_arrays_they_cannot_read_as_flat():
+    # the codegen reads the data as one flat C-contiguous float64 block: anything else must not
+    # compile (rather than read the wrong elements)
+    from numba.core.errors import TypingError
+
+    a = np.zeros((8, 32))
+    with pytest.raises(TypingError):
+        _axpy4((0.0,) * 4, a[:, ::2], 0, 16, np.zeros(8), 0, 8)
+    with pytest.raises(TypingError):
+        _axpy16((0.0,) * 16, a, 0, 32, np.zeros(16, dtype=np.float32), 0, 8)
+    with pytest.raises(TypingError):
+        _dot4((0.0,) * 4, np.zeros(8), 0, a[0, ::2], 0, 2)

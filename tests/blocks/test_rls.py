@@ -125,6 +125,54 @@ def test_single_parameter_rls_equals_the_textbook_recursion(run_block):
 # -- numerics of P ---------------------------------------------------------------------------
 
 
+def _rls_step_scalar(theta, P, phi, e, lam, trace_max):
+    """``rls_step``'s recursion in pure Python, each sum in the kernel's documented order."""
+    n = theta.size
+    Pphi = [0.0] * n
+    for i in range(n):
+        for j in range(n):  # column i, in the order of j (P symmetric: row i's sum)
+            Pphi[i] += float(P[j, i]) * float(phi[j])
+    den = lam
+    for i in range(n):
+        den += float(phi[i]) * Pphi[i]
+    g = e / den
+    for i in range(n):
+        theta[i] += Pphi[i] * g
+    inv, il = 1.0 / den, 1.0 / lam
+    for i in range(n):
+        for j in range(n):
+            P[i, j] = (float(P[i, j]) - Pphi[i] * Pphi[j] * inv) * il
+    tr = sum(float(P[i, i]) for i in range(n))
+    if tr > trace_max:
+        P *= trace_max / tr
+        tr = trace_max
+    return tr, np.array(Pphi)
+
+
+@pytest.mark.parametrize("n", [1, 3, 4, 5, 7, 16, 17, 20, 36])
+def test_rls_step_is_its_recursion_to_the_bit(n):
+    # P phi in vector lanes (16 and 4 columns at a time), the rest in memory: every sum in order
+    from freqsep.blocks.rls import rls_step
+
+    rng = np.random.default_rng(n)
+    A = rng.standard_normal((n, 2 * n))
+    P = A @ A.T / n
+    P = 0.5 * (P + P.T)
+    theta, Pphi = rng.standard_normal(n), np.zeros(n)
+    want_theta, want_P = theta.copy(), P.copy()
+    for step in range(5):
+        phi = rng.standard_normal(n) * 10.0 ** rng.integers(-3, 3, n)
+        e = float(rng.standard_normal())
+        cap = 1e9 if step != 3 else 0.5 * np.trace(want_P)  # one step scaled by the bound
+        want_tr, want_Pphi = _rls_step_scalar(want_theta, want_P, phi, e, 0.999, cap)
+        tr = rls_step(theta, P, phi, e, 0.999, cap, Pphi)
+        assert tr == want_tr
+        assert np.array_equal(Pphi, want_Pphi)
+        assert np.array_equal(theta, want_theta)
+        assert np.array_equal(P, want_P)
+        assert np.array_equal(P, P.T)
+
+
 def test_p_stays_exactly_symmetric_and_positive_definite_over_a_million_samples():
     n = 1_000_000
     b, a = signal.butter(2, 0.1)  # coloured regressor: R is ill-conditioned
