@@ -292,10 +292,7 @@ def _band_regressor(V, x, xl, xh, z):
     while col + 4 <= m:
         init4 = (V[0, col] * x, V[0, col + 1] * x, V[0, col + 2] * x, V[0, col + 3] * x)
         z0, z1, z2, z3 = lane_axpy4(init4, V, m + col, m, xl, h, n - 1)
-        z[col] = z0
-        z[col + 1] = z1
-        z[col + 2] = z2
-        z[col + 3] = z3
+        z[col], z[col + 1], z[col + 2], z[col + 3] = z0, z1, z2, z3
         col += 4
     while col < m:
         acc = V[0, col] * x

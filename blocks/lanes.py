@@ -31,10 +31,12 @@ _LANES = types.UniTuple(types.float64, 4)
 _SPLAT = ir.Constant(ir.VectorType(_I32, 4), [0, 0, 0, 0])
 
 
-def _vector(builder, lanes):
+def _vector(builder, lanes, first=0):
+    # items first .. first + 3 of the tuple ``lanes`` as one vector
     v = ir.Constant(_V4, ir.Undefined)
     for r in range(4):
-        v = builder.insert_element(v, builder.extract_value(lanes, r), ir.Constant(_I32, r))
+        item = builder.extract_value(lanes, first + r)
+        v = builder.insert_element(v, item, ir.Constant(_I32, r))
     return v
 
 
@@ -78,6 +80,38 @@ def lane_dot4(typingctx, init, c, c0, x, x0, groups):
     return sig, codegen
 
 
+def _axpy(vectors, init, a, a0, stride, x, x0, count):
+    """The typing and codegen of :func:`lane_axpy4` (``vectors = 1``) and :func:`lane_axpy16`
+    (``vectors = 4``): ``4 * vectors`` sums, in ``vectors`` vectors updated side by side."""
+    if not _contiguous(a, x):
+        return None
+    width = 4 * vectors
+    sig = types.UniTuple(types.float64, width)(init, a, a0, stride, x, x0, count)
+
+    def codegen(context, builder, signature, args):
+        aa = context.make_array(signature.args[1])(context, builder, args[1])
+        xa = context.make_array(signature.args[4])(context, builder, args[4])
+        accs = [
+            cgutils.alloca_once_value(builder, _vector(builder, args[0], 4 * q))
+            for q in range(vectors)
+        ]
+        with cgutils.for_range(builder, args[6]) as loop:
+            row = builder.add(args[2], builder.mul(loop.index, args[3]))
+            xj = builder.load(builder.gep(xa.data, [builder.add(args[5], loop.index)]))
+            vx = builder.insert_element(ir.Constant(_V4, ir.Undefined), xj, ir.Constant(_I32, 0))
+            vx = builder.shuffle_vector(vx, ir.Constant(_V4, ir.Undefined), _SPLAT)
+            for q, acc in enumerate(accs):
+                va = _load4(builder, aa.data, builder.add(row, ir.Constant(_I64, 4 * q)))
+                builder.store(builder.fadd(builder.load(acc), builder.fmul(va, vx)), acc)
+        items = []
+        for acc in accs:
+            v = builder.load(acc)
+            items += [builder.extract_element(v, ir.Constant(_I32, r)) for r in range(4)]
+        return context.make_tuple(builder, signature.return_type, items)
+
+    return sig, codegen
+
+
 @intrinsic
 def lane_axpy4(typingctx, init, a, a0, stride, x, x0, count):
     """``acc_r = init_r + sum_{j < count} a[a0 + j stride + r] * x[x0 + j]``, r = 0..3, each
@@ -85,26 +119,7 @@ def lane_axpy4(typingctx, init, a, a0, stride, x, x0, count):
     side, ``x`` the signal's samples). ``a``, ``x``: C-contiguous float64 arrays with
     ``a0 + (count - 1) stride + 4 <= len(a)`` and ``x0 + count <= len(x)``; the integers
     int64. Returns the four sums."""
-    if not _contiguous(a, x):
-        return None
-    sig = _LANES(init, a, a0, stride, x, x0, count)
-
-    def codegen(context, builder, signature, args):
-        aa = context.make_array(signature.args[1])(context, builder, args[1])
-        xa = context.make_array(signature.args[4])(context, builder, args[4])
-        acc = cgutils.alloca_once_value(builder, _vector(builder, args[0]))
-        with cgutils.for_range(builder, args[6]) as loop:
-            va = _load4(builder, aa.data, builder.add(args[2], builder.mul(loop.index, args[3])))
-            xj = builder.load(builder.gep(xa.data, [builder.add(args[5], loop.index)]))
-            vx = builder.insert_element(ir.Constant(_V4, ir.Undefined), xj, ir.Constant(_I32, 0))
-            vx = builder.shuffle_vector(vx, ir.Constant(_V4, ir.Undefined), _SPLAT)
-            builder.store(builder.fadd(builder.load(acc), builder.fmul(va, vx)), acc)
-        return _lanes(context, builder, builder.load(acc))
-
-    return sig, codegen
-
-
-_LANES16 = types.UniTuple(types.float64, 16)
+    return _axpy(1, init, a, a0, stride, x, x0, count)
 
 
 @intrinsic
@@ -115,35 +130,7 @@ def lane_axpy16(typingctx, init, a, a0, stride, x, x0, count):
     one: sixteen filters (or sixteen columns of a matrix) on one signal in about the time of
     four. ``a0 + (count - 1) stride + 16 <= len(a)``, ``x0 + count <= len(x)``; ``init`` is a
     16-tuple of float64. Returns the sixteen sums."""
-    if not _contiguous(a, x):
-        return None
-    sig = _LANES16(init, a, a0, stride, x, x0, count)
-
-    def codegen(context, builder, signature, args):
-        aa = context.make_array(signature.args[1])(context, builder, args[1])
-        xa = context.make_array(signature.args[4])(context, builder, args[4])
-        accs = []
-        for q in range(4):
-            v = ir.Constant(_V4, ir.Undefined)
-            for r in range(4):
-                item = builder.extract_value(args[0], 4 * q + r)
-                v = builder.insert_element(v, item, ir.Constant(_I32, r))
-            accs.append(cgutils.alloca_once_value(builder, v))
-        with cgutils.for_range(builder, args[6]) as loop:
-            row = builder.add(args[2], builder.mul(loop.index, args[3]))
-            xj = builder.load(builder.gep(xa.data, [builder.add(args[5], loop.index)]))
-            vx = builder.insert_element(ir.Constant(_V4, ir.Undefined), xj, ir.Constant(_I32, 0))
-            vx = builder.shuffle_vector(vx, ir.Constant(_V4, ir.Undefined), _SPLAT)
-            for q in range(4):
-                va = _load4(builder, aa.data, builder.add(row, ir.Constant(_I64, 4 * q)))
-                builder.store(builder.fadd(builder.load(accs[q]), builder.fmul(va, vx)), accs[q])
-        items = []
-        for q in range(4):
-            v = builder.load(accs[q])
-            items += [builder.extract_element(v, ir.Constant(_I32, r)) for r in range(4)]
-        return context.make_tuple(builder, _LANES16, items)
-
-    return sig, codegen
+    return _axpy(4, init, a, a0, stride, x, x0, count)
 
 
 ZEROS16 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
