@@ -19,12 +19,23 @@ made their bands 18-22 dB worse than no control. A G that the excitation cannot 
 significant against the PES (a level far too low) gives about 1: a model that cannot be
 verified is not used either."""
 
+G_NOISE_MAX = 1.0
+"""Default threshold on G's own noise ratio, ``sqrt(T) noise / median |G|`` over the band (the
+predicted error of G's response from its noise, relative to the response; ``noise`` from
+:class:`~freqsep.blocks.CrossCorrelationIdentifier`, an upper bound): above it G is not
+significant and is not filtered through (the joint phase leaves the region out). Measured on
+the authors' models with two peaks drifting apart and region 1 without vibration: a G made
+from region 1's own, automatic, excitation alone read 7.3-7.6 (its response 2-2.2 times the
+true R off in band, and a joint FxRLS through it diverged); pooled over the actuator's regions
+0.24-0.25 (0.07-0.08 off); the other regions 0.02-0.29."""
+
 
 @kernel
 def _check_output(k, p, s, adapt):
+    significant = 0.0 if s.noisy[0] == 1 else 1.0
     if s.poor[0] == 1:
-        return (0.0,)
-    return (adapt,)
+        return (0.0, significant)
+    return (adapt, significant)
 
 
 @kernel
@@ -54,6 +65,11 @@ def _model_error(p, s, theta, g):
         gm = G[0] + _response(G, 1, G.shape[0] - 1, z)
         model = num / den * (p.x_re[m] + 1j * p.x_im[m])
         err[m] = abs(model - gm) / abs(gm) if abs(gm) > 0.0 else np.inf
+    return _median_in_place(err)
+
+
+@kernel
+def _median_in_place(err):
     # insertion sort of the few points, then the median (kernels do not allocate)
     for i in range(1, err.shape[0]):
         v = err[i]
@@ -68,25 +84,41 @@ def _model_error(p, s, theta, g):
     return 0.5 * (err[h - 1] + err[h])
 
 
+@kernel
+def _noise_ratio(p, s, g, noise):
+    """``sqrt(T) noise / median_m |G(w_m)|``: the error that G's own noise puts on its response
+    over the band, relative to the response."""
+    G = as_array(g, s.g_buf)
+    mag = s.errors
+    for m in range(p.w.shape[0]):
+        z = np.exp(-1j * p.w[m])
+        mag[m] = abs(G[0] + _response(G, 1, G.shape[0] - 1, z))
+    med = _median_in_place(mag)
+    return np.sqrt(G.shape[0]) * noise / med if med > 0.0 else np.inf
+
+
 @kernel(inline=False)
-def _judge(p, s, theta, g):
+def _judge(p, s, theta, g, noise):
     """The evaluation. Compiled on its own: it runs once per ``every`` identifying samples, and
     inlined it would make the graph's loop body larger for nothing."""
     e = _model_error(p, s, theta, g)
     s.error[0] = e if np.isfinite(e) else p.threshold[0] * 1e6
     s.poor[0] = 1 if not s.error[0] <= p.threshold[0] else 0
+    r = _noise_ratio(p, s, g, noise)
+    s.noise_ratio[0] = r if np.isfinite(r) else p.noise_max[0] * 1e6
+    s.noisy[0] = 1 if not s.noise_ratio[0] <= p.noise_max[0] else 0
     s.checks[0] += 1
 
 
 @kernel
-def _check_update(k, p, s, adapt, theta, g, identify):
+def _check_update(k, p, s, adapt, theta, g, identify, noise):
     on = identify > 0.5
     if on:
         s.count[0] += 1
         if s.count[0] % p.every[0] == 0:
-            _judge(p, s, theta, g)
+            _judge(p, s, theta, g, noise)
     elif s.was_on[0] == 1:  # the identification just ended: its final model
-        _judge(p, s, theta, g)
+        _judge(p, s, theta, g, noise)
     s.was_on[0] = 1 if on else 0
 
 
@@ -111,9 +143,18 @@ class IdentificationCheck(Block):
         enable(k) = adapt(k)   if err <= threshold (or not yet evaluated)
                     0          otherwise
 
+    The same evaluation judges G itself: its noise ratio ``sqrt(T) noise / median_m |G(w_m)|``
+    (``noise`` the per-tap standard deviation of G's estimate, input ``noise``) is the error
+    its own noise puts on G's response, relative to it. The output ``significant`` is 1 while
+    it is at most ``noise_max`` (:data:`G_NOISE_MAX`; 1 before any evaluation), else 0: for the
+    users of ``G`` (the joint phase filters through it; through a G that is noise a joint
+    FxRLS diverges). A poor region with a significant G has a wrong ``R_hat``.
+
     Ports: inputs ``adapt`` (feedthrough), ``theta`` (width of the identifier's theta),
-    ``g`` (width T) and ``identify`` (no feedthrough); output ``enable``. State ``error`` (the
-    last err), ``poor`` (1 while poor), ``checks`` (evaluations so far).
+    ``g`` (width T), ``identify`` and ``noise`` (no feedthrough); outputs ``enable`` and
+    ``significant``. State ``error`` (the last err), ``poor`` (1 while poor),
+    ``noise_ratio`` (the last noise ratio), ``noisy`` (1 while G is not significant),
+    ``checks`` (evaluations so far).
     """
 
     output_kernel = _check_output
@@ -131,6 +172,7 @@ class IdentificationCheck(Block):
         points: int = 64,
         every: int = 5_000,
         threshold: float = POOR_MODEL_ERROR,
+        noise_max: float = G_NOISE_MAX,
         excitation_filter=None,
     ) -> None:
         self.n_a = whole(self, "n_a", n_a, 1)
@@ -141,6 +183,7 @@ class IdentificationCheck(Block):
         points = whole(self, "points", points, 1)
         every = whole(self, "every", every, 1)
         threshold = positive_float(self, "threshold", threshold)
+        noise_max = positive_float(self, "noise_max", noise_max)
         lo, hi = (float(b) for b in band_hz)
         if not 0.0 <= lo < hi:
             raise fail(self, "band_hz", "(lo, hi) with 0 <= lo < hi (Hz)", band_hz)
@@ -158,8 +201,9 @@ class IdentificationCheck(Block):
                 Port("theta", n_theta, feedthrough=False),
                 Port("g", taps, feedthrough=False),
                 Port("identify", 1, feedthrough=False),
+                Port("noise", 1, feedthrough=False),
             ],
-            outputs=[Port("enable", 1)],
+            outputs=[Port("enable", 1), Port("significant", 1)],
             params={
                 "w": w,
                 "x_re": np.ascontiguousarray(x.real),
@@ -167,10 +211,13 @@ class IdentificationCheck(Block):
                 "orders": np.array([self.n_a, self.n_b], dtype=np.int64),
                 "every": np.array([every], dtype=np.int64),
                 "threshold": np.array([threshold]),
+                "noise_max": np.array([noise_max]),
             },
             state={
                 "error": np.zeros(1),
                 "poor": np.zeros(1, dtype=np.int64),
+                "noise_ratio": np.zeros(1),
+                "noisy": np.zeros(1, dtype=np.int64),
                 "checks": np.zeros(1, dtype=np.int64),
                 "count": np.zeros(1, dtype=np.int64),
                 "was_on": np.zeros(1, dtype=np.int64),

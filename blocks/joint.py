@@ -28,7 +28,7 @@ from .values import as_array
 
 @kernel
 def _xcorr_output(k, p, s):
-    # g_out is an output-buffer cache: recomputed only after an update changed c and s
+    # g_out and noise are an output-buffer cache: recomputed only after an update changed the sums
     c, sww, out, dirty = s.c, s.sww, s.g_out, s.dirty
     if dirty[0] != 0:
         den = p.level[0] * sww[0]
@@ -36,14 +36,17 @@ def _xcorr_output(k, p, s):
             inv = 1.0 / den
             for j in range(c.shape[0]):
                 out[j] = c[j] * inv
+            s.noise[0] = np.sqrt(s.see[0]) * inv
         dirty[0] = 0
-    return (out,)
+    return (out, s.noise[0])
 
 
 @kernel
 def _xcorr_output_scalar(k, p, s):
     den = p.level[0] * s.sww[0]
-    return (s.c[0] / den if den > 0.0 else 0.0,)
+    if den > 0.0:
+        return (s.c[0] / den, np.sqrt(s.see[0]) / den)
+    return (0.0, 0.0)
 
 
 @kernel
@@ -55,6 +58,7 @@ def _xcorr_step(s, e, w, ww, enable):
         for j in range(1, c.shape[0]):
             c[j] += e * line[np.uint64(head[0] + j - 1)]
         s.sww[0] += ww
+        s.see[0] += e * e
         s.dirty[0] = 1
     line_push(line, head, w)
 
@@ -85,17 +89,23 @@ class CrossCorrelationIdentifier(Block):
     variance, about ``var(e) / (level^2 s)`` per tap). With ``level=None`` the level may vary
     (an automatic excitation): the block reads the excitation ``x(k) = level(k) w(k)`` and
     accumulates ``s += x(k) w(k)``, ``G[j] = c[j] / s`` (unbiased while the level varies
-    slowly against the plant's T-tap memory).
+    slowly against the plant's T-tap memory). The output ``noise`` is that standard deviation
+    per tap, from ``q += e(k)^2``::
+
+        noise = sqrt(q) / (level s)          (sqrt(q) / s with level=None)
+
+    an upper bound in practice, since q also holds the excitation's own response. Its noise
+    makes G's frequency response err by about ``sqrt(T) noise`` at every frequency.
 
     Ports: inputs ``e``, ``w``, ``enable`` and, with ``level=None``, ``x`` (no feedthrough);
-    output ``g`` (width T: the current estimate, 0 before any enabled sample).
+    outputs ``g`` (width T: the current estimate, 0 before any enabled sample) and ``noise``.
     """
 
     update_kernel = _xcorr_update
 
     def state_written(self, key: str, state: dict[str, np.ndarray]) -> None:
-        if key in ("c", "sww"):
-            state["dirty"][0] = 1  # g is computed again at the next sample
+        if key in ("c", "sww", "see"):
+            state["dirty"][0] = 1  # g and noise are computed again at the next sample
 
     def __init__(self, taps: int = 128, level: float | None = 1.0, *, fs=None) -> None:
         self.taps = whole(self, "taps", taps, 1)
@@ -113,11 +123,13 @@ class CrossCorrelationIdentifier(Block):
                 Port("enable", 1, feedthrough=False),
                 *([Port("x", 1, feedthrough=False)] if varying else []),
             ],
-            outputs=[Port("g", T)],
+            outputs=[Port("g", T), Port("noise", 1)],
             params={"level": np.array([self.level])},
             state={
                 "c": np.zeros(T),
                 "sww": np.zeros(1),
+                "see": np.zeros(1),
+                "noise": np.zeros(1),
                 "g": np.zeros(T),
                 "g_out": np.zeros(T),
                 "w_line": line,
@@ -143,6 +155,16 @@ def _fxref_update(k, p, s, a, g, enable):
     line_push(s.a_line, s.a_head, a)
 
 
+@kernel
+def _fxref_output_gated(k, p, s, a, g, enable, use):
+    return _fxref_output(k, p, s, a, g, enable if use > 0.5 else 0.0)
+
+
+@kernel
+def _fxref_update_gated(k, p, s, a, g, enable, use):
+    line_push(s.a_line, s.a_head, a)
+
+
 class FIRReference(Block):
     """Filtered reference through a FIR model given on an input::
 
@@ -156,19 +178,35 @@ class FIRReference(Block):
     is computed only at the samples with ``(k + span - 1) mod every < span`` and is 0 at the
     others: ``span / every`` of the cost.
 
-    Ports: inputs ``a``, ``g`` (width T) and ``enable``, all feedthrough; output ``x``.
+    With ``gated=True`` a second input ``use`` must be above 0.5 too (``x`` is 0 otherwise):
+    the model's own verdict, e.g. an :class:`~freqsep.blocks.IdentificationCheck`'s
+    ``significant``.
+
+    Ports: inputs ``a``, ``g`` (width T), ``enable`` and, gated, ``use``, all feedthrough;
+    output ``x``.
     """
 
     output_kernel = _fxref_output
     update_kernel = _fxref_update
 
-    def __init__(self, taps: int = 128, *, every: int = 1, span: int = 1, fs=None) -> None:
+    def __init__(
+        self, taps: int = 128, *, every: int = 1, span: int = 1, gated: bool = False, fs=None
+    ) -> None:
         self.taps = whole(self, "taps", taps, 1)
+        self.gated = flag(self, "gated", gated)
+        if self.gated:
+            self.output_kernel = _fxref_output_gated
+            self.update_kernel = _fxref_update_gated
         self.every = whole(self, "every", every, 1)
         self.span = min(whole(self, "span", span, 1), self.every)
         line, head = line_state(self.taps - 1)
         super().__init__(
-            inputs=[Port("a", 1), Port("g", self.taps), Port("enable", 1)],
+            inputs=[
+                Port("a", 1),
+                Port("g", self.taps),
+                Port("enable", 1),
+                *([Port("use", 1)] if self.gated else []),
+            ],
             outputs=[Port("x", 1)],
             params={
                 "every": np.array([self.every], dtype=np.int64),
@@ -308,41 +346,60 @@ def _bound_diagonal(s):
 @kernel
 def _measure_prior(p, s, phi):
     # the first `prior` samples of the phase: the taps held, C = sum phi phi^T measured; then
-    # F = (C + ridge)^-1 (PRIOR_RIDGE; per band when watched, _band_ridge): a prior worth those
-    # samples of data, shaped like the data; the trace bound becomes TRACE_GROWTH trace F (an
-    # absolute bound does not suit every signal scale); a singular C falls back to
-    # I n / trace C. Cxx then holds F's start, for a reset and the diagonal bound
+    # the prior is fitted (_fit_prior)
     C = s.Cxx
     for q in range(phi.shape[0]):
         for r in range(phi.shape[0]):
             C[q, r] += phi[q] * phi[r]
     s.n_prior[0] += 1
     if s.n_prior[0] == p.prior[0]:
-        tr = 0.0
-        for q in range(C.shape[0]):
-            tr += C[q, q]
-        if p.band_ridge[0] == 1:
-            _band_ridge(p, s, C, tr)
-        else:
-            for q in range(C.shape[0]):
-                C[q, q] += PRIOR_RIDGE * tr / C.shape[0]
-        P = s.P
-        if tr > 0.0:
-            s.p_init[0] = C.shape[0] / tr
-        if not invert_spd(C, P):
-            _fill_identity(P, s.p_init[0])
-        for q in range(P.shape[0]):  # symmetric to the last bit, as rls_step needs
-            for r in range(q + 1, P.shape[1]):
-                v = 0.5 * (P[q, r] + P[r, q])
-                P[q, r] = v
-                P[r, q] = v
-        C = s.Cxx
-        trace = 0.0
-        for q in range(P.shape[0]):
-            trace += P[q, q]
-            for r in range(P.shape[1]):
-                C[q, r] = P[q, r]
-        s.trace_cap[0] = TRACE_GROWTH * trace
+        _fit_prior(p, s, C)
+
+
+@kernel(inline=False)
+def _fit_prior(p, s, C):
+    """F = (C + ridge)^-1 (PRIOR_RIDGE; per band when watched, _band_ridge): a prior worth the
+    measured samples of data, shaped like the data; the trace bound becomes TRACE_GROWTH trace F
+    (an absolute bound does not suit every signal scale); a singular C falls back to
+    I n / trace C. A tap whose regressor was zero at every measured sample (its region left
+    out: its reference held at zero) gets no prior at all, its row and column of F zero, so that
+    no step ever moves it and its directions take no part in the inversion or the bounds.
+    Cxx then holds F's start, for a reset and the diagonal bound. Runs once per phase."""
+    n = C.shape[0]
+    idle = s.idle
+    tr = 0.0
+    for q in range(n):
+        tr += C[q, q]
+        idle[q] = 1 if C[q, q] == 0.0 else 0
+    if p.band_ridge[0] == 1:
+        _band_ridge(p, s, C, tr)
+    else:
+        for q in range(n):
+            C[q, q] += PRIOR_RIDGE * tr / n
+    for q in range(n):
+        if idle[q] == 1:  # its row and column are zero: a block of its own
+            C[q, q] = tr / n if tr > 0.0 else 1.0
+    P = s.P
+    if tr > 0.0:
+        s.p_init[0] = n / tr
+    if not invert_spd(C, P):
+        _fill_identity(P, s.p_init[0])
+    for q in range(n):
+        if idle[q] == 1:
+            for r in range(n):
+                P[q, r] = 0.0
+                P[r, q] = 0.0
+    for q in range(n):  # symmetric to the last bit, as rls_step needs
+        for r in range(q + 1, n):
+            v = 0.5 * (P[q, r] + P[r, q])
+            P[q, r] = v
+            P[r, q] = v
+    trace = 0.0
+    for q in range(n):
+        trace += P[q, q]
+        for r in range(n):
+            C[q, r] = P[q, r]
+    s.trace_cap[0] = TRACE_GROWTH * trace
 
 
 @kernel
@@ -455,19 +512,21 @@ class JointFxRLSController(Block):
     ``F = (C + r (trace C / n) I)^-1``
     (``r`` = :data:`PRIOR_RIDGE`: a prior worth about ``prior`` samples of data, shaped like it,
     and bounded where the data does not excite a tap: no start transient, whatever the signals'
-    scale), and the trace bound becomes :data:`TRACE_GROWTH` times its trace. Watched (below),
-    the ridge is per tap and per band instead, ``r C_qq / (N share_b)`` (``share_b``: region
-    b's band's share of the PES power over the same samples, input ``bands``), and no diagonal
-    entry of F grows past :data:`DIAG_GROWTH` times its start (row and column scaled: F stays
-    symmetric positive definite). Two actuators' references differ by orders of magnitude (the
-    built-in drive's MA's by about 1e6 in power), so one ridge for all held the VCM's taps
-    nearly still; a band without vibration has a tiny share, so its taps stay near their
-    start; and without the diagonal bound such a band's directions wound up under forgetting
-    and its taps blew up. Before the first enabled sample the block applies the taps on its
-    ``theta_init`` input (the per-region controllers' taps, copied every sample), so that the
-    loop is the per-region one; at the
-    first enabled sample theta starts from ``theta_init`` (warm start); once ``enable`` drops
-    again theta holds (frozen).
+    scale), and the trace bound becomes :data:`TRACE_GROWTH` times its trace. A tap whose
+    regressor is zero at every sample of that measurement (a region left out, its reference
+    held at zero: :class:`FIRReference` ``gated``) gets a zero row and column of F: no step
+    moves it, and the others' prior is the inverse of their own block, as if it were not
+    there. Watched (below), the ridge is per tap and per band instead, ``r C_qq / (N share_b)``
+    (``share_b``: region b's band's share of the PES power over the same samples, input
+    ``bands``), and no diagonal entry of F grows past :data:`DIAG_GROWTH` times its start (row
+    and column scaled: F stays symmetric positive definite). Two actuators' references differ by
+    orders of magnitude (the built-in drive's MA's by about 1e6 in power), so one ridge for all
+    held the VCM's taps nearly still; a band without vibration has a tiny share, so its taps
+    stay near their start; and without the diagonal bound such a band's directions wound up
+    under forgetting and its taps blew up. Before the first enabled sample the block applies the
+    taps on its ``theta_init`` input (the per-region controllers' taps, copied every sample), so
+    that the loop is the per-region one; at the first enabled sample theta starts from
+    ``theta_init`` (warm start); once ``enable`` drops again theta holds (frozen).
 
     With ``watched=True`` a :class:`~freqsep.blocks.PlantWatch` judges the control (input
     ``command``): 1 mutes it (outputs ``u_i`` zero, no adaptation; the theta outputs show the
@@ -547,6 +606,7 @@ class JointFxRLSController(Block):
                 "P": np.eye(n) * p0,
                 "watch": np.zeros(1, dtype=np.int64),
                 "Cxx": np.zeros((n, n) if scaled else (1, 1)),
+                "idle": np.zeros(n if scaled else 1, dtype=np.int64),
                 "n_prior": np.zeros(1, dtype=np.int64),
                 "p_init": np.array([p0]),
                 "trace_cap": np.array([tmax]),

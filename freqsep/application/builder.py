@@ -26,8 +26,12 @@ Blocks (names in the graph)::
 With ``spec.schedule.joint_dwell > 0`` (the optional joint phase), or the joint tracking
 (``mode = "tracking"``, ``tracking = "joint"``: the joint phase to the end of the run) also::
 
-    xcorr{i}          CrossCorrelationIdentifier: FIR model G_i of R from e and the excitation
-    fxref{i}          FIRReference x_i = G_i a_i
+    xcorr:{act}       CrossCorrelationIdentifier: FIR model G of the actuator's R from e and
+                      the white excitation, pooled over its regions' identification phases
+                      (xcorr{i}, one per region, with a band-limited excitation); G_i below is
+                      region i's
+    fxref{i}          FIRReference x_i = G_i a_i (held at zero while check{i} finds G_i not
+                      significant in the region's band)
     joint_a, joint_x, joint_theta_init   Mux of a_i, x_i and the ctrl{i} taps
     joint             JointFxRLSController: drives u:{act} with its u_i (the per-region taps
                       until the scheduler's joint phase, then one FxRLS over all taps)
@@ -35,7 +39,7 @@ With ``spec.schedule.joint_dwell > 0`` (the optional joint phase), or the joint 
 With ``spec.schedule.poor_model_error > 0`` (the default), per region whose actuator's excitation
 is white::
 
-    xcorr{i}          CrossCorrelationIdentifier G_i (shared with the joint phase)
+    xcorr:{act}       CrossCorrelationIdentifier G_i (shared with the joint phase)
     check{i}          IdentificationCheck: R_hat_i against G_i in the region's band; its
                       ``enable`` (the scheduler's adapt{i}, or 0 while the model is poor)
                       drives ctrl{i}.enable
@@ -368,7 +372,7 @@ def _add_region(
         g.connect(f"scheduler.adapt{i}", f"{Names.check(i)}.adapt")
         g.connect(f"{idn}.theta", f"{Names.check(i)}.theta")
         g.connect(f"scheduler.identify{i}", f"{Names.check(i)}.identify")
-        g.connect(Names.check(i), f"{ctn}.enable")
+        g.connect(f"{Names.check(i)}.enable", f"{ctn}.enable")
     if ctrl.input("excited") is not None:
         g.connect("scheduler.excited", f"{ctn}.excited")
     if ctrl.input("bands") is not None:
@@ -473,25 +477,43 @@ def model_checked(spec: FreqSepSpec) -> bool:
 
 
 def _cross_correlation(g: Graph, spec: FreqSepSpec, i: int) -> str:
-    """Region i's cross-correlation model G_i of its actuator's R (``xcorr{i}``), added once."""
-    name = f"xcorr{i}"
-    if name in g.blocks:
-        return name
-    r = spec.regions[i]
-    exc = f"exc:{spec.actuator_names[spec.region_actuator_index()[i]]}"
+    """The cross-correlation model G of region i's actuator's R, added once.
+
+    With a white excitation every region of an actuator identifies the same full-band R, so one
+    model per actuator (``xcorr:{act}``) pools the sums of all their identification phases
+    (enabled while any of them identifies; the excitation's level read at every sample, as it
+    changes from region to region): a region whose own excitation is weak (little vibration in
+    its band, an automatic level) gets the model its actuator's other regions made
+    significant. With a band-limited excitation G is R times the region's filter, one model
+    per region (``xcorr{i}``)."""
+    ract = spec.region_actuator_index()
+    act = spec.actuator_names[ract[i]]
+    exc = f"exc:{act}"
     if g.blocks[exc].output("w") is None:
         raise SpecError(
             "blocks.excitation: the joint phase (schedule.joint_dwell > 0) needs an "
             f"excitation block with a 'w' output (its unit sequence); '{exc}' has none"
         )
-    auto = r.excitation == AUTO
+    pooled = _white_with_unit_sequence(g.blocks[exc])
+    name = f"xcorr:{act}" if pooled else f"xcorr{i}"
+    if name in g.blocks:
+        return name
+    r = spec.regions[i]
     taps = spec.schedule.reference_taps
+    auto = pooled or r.excitation == AUTO
     g.add(name, blocks.CrossCorrelationIdentifier(taps, None if auto else r.excitation))
     g.connect("e", f"{name}.e")
     g.connect(f"{exc}.w", f"{name}.w")
     if auto:
         g.connect(f"{exc}.out", f"{name}.x")
-    g.connect(f"scheduler.identify{i}", f"{name}.enable")
+    mine = [j for j in range(len(spec.regions)) if ract[j] == ract[i]] if pooled else [i]
+    if len(mine) == 1:
+        g.connect(f"scheduler.identify{i}", f"{name}.enable")
+    else:
+        g.add(f"{name}:identify", blocks.Sum("+" * len(mine)))
+        for k, j in enumerate(mine):
+            g.connect(f"scheduler.identify{j}", f"{name}:identify.in{k}")
+        g.connect(f"{name}:identify", f"{name}.enable")
     return name
 
 
@@ -507,7 +529,9 @@ def _wire_model_checks(g: Graph, spec: FreqSepSpec) -> None:
     (``xcorr{i}``)."""
     for i in range(len(spec.regions)):
         if Names.check(i) in g.blocks:
-            g.connect(f"{_cross_correlation(g, spec, i)}.g", f"{Names.check(i)}.g")
+            xcorr = _cross_correlation(g, spec, i)
+            g.connect(f"{xcorr}.g", f"{Names.check(i)}.g")
+            g.connect(f"{xcorr}.noise", f"{Names.check(i)}.noise")
 
 
 def _wire_joint(g: Graph, spec: FreqSepSpec, n_q: int) -> None:
@@ -528,13 +552,19 @@ def _wire_joint(g: Graph, spec: FreqSepSpec, n_q: int) -> None:
     g.connect("scheduler.joint", "joint.enable")
     for i in range(n_reg):
         xcorr = _cross_correlation(g, spec, i)
+        # a region whose G_i its check finds not significant is left out of the joint phase
+        checked = Names.check(i) in g.blocks
         g.add(
             f"fxref{i}",
-            blocks.FIRReference(taps, every=spec.schedule.joint_step_every(), span=n_q),
+            blocks.FIRReference(
+                taps, every=spec.schedule.joint_step_every(), span=n_q, gated=checked
+            ),
         )
         g.connect(f"bank_a.out{i}", f"fxref{i}.a")
         g.connect(f"{xcorr}.g", f"fxref{i}.g")
         g.connect("scheduler.joint", f"fxref{i}.enable")
+        if checked:
+            g.connect(f"{Names.check(i)}.significant", f"fxref{i}.use")
         g.connect(f"bank_a.out{i}", f"joint_a.in{i}" if multi else "joint.a")
         g.connect(f"fxref{i}", f"joint_x.in{i}" if multi else "joint.x")
         g.connect(

@@ -49,6 +49,11 @@ METRICS_SCHEMA = {
                 "poorly_identified": "model_error_online above schedule.poor_model_error: the "
                 "region's controller was not adapted through R_hat_i (null: not checked, "
                 "schedule.poor_model_error = 0 or an excitation that is not white)",
+                "model_noise_ratio": "the same check's noise ratio of G_i, sqrt(T) noise / "
+                "median |G_i| over the band (the error G_i's own noise puts on its response, "
+                "relative to it; null: not evaluated)",
+                "model_significant": "model_noise_ratio at most the check's noise_max: a joint "
+                "phase filters through G_i (false: it left the region out; null: not checked)",
             }
         ],
     },
@@ -360,11 +365,14 @@ def supervisor_report(sim, n_reg: int) -> dict[str, Any]:
         if "rejected" in xref:
             entry["rejected_model_samples"] = int(xref["rejected"][0])
         entry["model_error_online"], entry["poorly_identified"] = None, None  # not checked
+        entry["model_noise_ratio"], entry["model_significant"] = None, None
         if Names.check(i) in sim.blocks:
             check = sim.state(Names.check(i))
             checked = int(check["checks"][0]) > 0
             entry["model_error_online"] = float(check["error"][0]) if checked else None
             entry["poorly_identified"] = bool(check["poor"][0] == 1)
+            entry["model_noise_ratio"] = float(check["noise_ratio"][0]) if checked else None
+            entry["model_significant"] = bool(check["noisy"][0] == 0)
         per_region.append(entry)
     out = {
         "events": sum(r["reverts"] for r in per_region),

@@ -4,7 +4,8 @@
 ``null``) and adds to the top-level ``notes`` list one line per replaced value saying why it
 could not be computed, plus a line when the schedule did not finish within the run (a run
 shorter than the schedule) or finished too late for its own evaluation window, and one per
-region whose identification was poor (not adapted). It is
+region whose identification was poor (not adapted) and one per region whose cross-correlation
+model was not significant (left out of a joint phase). It is
 idempotent, and ``json.dumps(strict_metrics(m), allow_nan=False)`` always succeeds.
 """
 
@@ -65,8 +66,19 @@ def _identification_notes(metrics: dict[str, Any]) -> list[str]:
             out.append(
                 f"Region {i} was poorly identified (in-band model error {err:.2f} against the "
                 "cross-correlation model, above schedule.poor_model_error): its controller was "
-                f"not adapted. Raise its excitation (regions.excitation, or 'auto') or the model "
+                "not adapted. Raise its "
+                "excitation (regions.excitation, or 'auto') or the model "
                 "orders (regions.n_a, regions.n_b)."
+            )
+        if r.get("model_significant") is False:
+            ratio = r.get("model_noise_ratio")
+            out.append(
+                f"Region {i}'s cross-correlation model G_{i} was not significant in its band "
+                f"(noise ratio {ratio:.2f}, above the check's noise_max): the region's model "
+                "could not be verified against it, and a joint phase leaves the region out. "
+                "Raise the "
+                "excitation of its actuator's regions (regions.excitation), or "
+                "schedule.excitation_ratio_db with automatic levels."
             )
     return out
 

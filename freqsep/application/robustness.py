@@ -72,6 +72,11 @@ def _vibration(case: str, offset_db: float) -> dict[str, Any]:
         drift = {"type": "drift", "start_hz": 7000.0, "end_hz": 7700.0, "q": 20.0}
         comps = [{**drift, "level_db": offset_db}, *_peaks([13000.0], [20.0], [0.0], offset_db)]
         return {"kind": "spectrum", "components": comps, "shared_source": False}
+    if case == "apart":
+        low = {"type": "drift", "start_hz": 2000.0, "end_hz": 2300.0, "q": 15.0}
+        high = {"type": "drift", "start_hz": 17000.0, "end_hz": 15000.0, "q": 30.0}
+        comps = [{**low, "level_db": offset_db}, {**high, "level_db": offset_db - 4.0}]
+        return {"kind": "spectrum", "components": comps, "shared_source": False}
     if case.startswith("level"):
         scale = float(case[len("level") :])
         paper = [2000.0, 7000.0, 13000.0, 18000.0]
@@ -85,12 +90,14 @@ CASES = {
     "broadband": "band-limited noise 0.5-8 kHz",
     "boundary": "peaks on the region boundaries 5.22 and 10.44 kHz, and 15 kHz",
     "drift": "a 7 kHz peak drifting to 7.7 kHz (10 %) over the run, and 13 kHz",
+    "apart": "two peaks drifting apart, 2.0 to 2.3 kHz (15 %) and 17 to 15 kHz (12 %), "
+    "leaving the bands between them without vibration",
     "level0.1": "the paper's peaks at 0.1 x its level",
     "level10": "the paper's peaks at 10 x its level",
 }
 """The study's vibration cases."""
 
-DRIFTING = frozenset({"drift"})
+DRIFTING = frozenset({"drift", "apart"})
 
 ROBUST_DEFAULT = {
     "schedule.mode": "tracking",

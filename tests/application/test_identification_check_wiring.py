@@ -41,8 +41,27 @@ def test_each_controller_adapts_through_its_regions_check(builtin, mode):
         assert _driver(g, f"check{i}", "adapt") == ("scheduler", f"adapt{i}")
         assert _driver(g, f"check{i}", "identify") == ("scheduler", f"identify{i}")
         assert _driver(g, f"check{i}", "theta") == (f"ident{i}", "theta")
-        assert _driver(g, f"check{i}", "g") == (f"xcorr{i}", "g")
-        assert _driver(g, f"xcorr{i}", "enable") == ("scheduler", f"identify{i}")
+        # one model per actuator, pooled over its regions' identification phases
+        act = spec.actuator_names[spec.region_actuator_index()[i]]
+        mine = [
+            j
+            for j, c in enumerate(spec.region_actuator_index())
+            if c == spec.region_actuator_index()[i]
+        ]
+        xcorr = f"xcorr:{act}"
+        assert _driver(g, f"check{i}", "g") == (xcorr, "g")
+        assert _driver(g, f"check{i}", "noise") == (xcorr, "noise")
+        assert g.blocks[xcorr].params["level"][0] == 1.0 and g.blocks[xcorr].input("x")
+        if len(mine) == 1:
+            assert _driver(g, xcorr, "enable") == ("scheduler", f"identify{i}")
+        else:
+            assert _driver(g, xcorr, "enable") == (f"{xcorr}:identify", "out")
+            ors = {_driver(g, f"{xcorr}:identify", f"in{k}") for k in range(len(mine))}
+            assert ors == {("scheduler", f"identify{j}") for j in mine}
+        if mode == "tracking":
+            # the joint phase filters through G_i only while the check finds it significant
+            assert _driver(g, f"fxref{i}", "use") == (f"check{i}", "significant")
+            assert _driver(g, f"fxref{i}", "g") == (xcorr, "g")
 
 
 @pytest.mark.parametrize(
@@ -52,6 +71,8 @@ def test_no_check_when_off_or_without_white_excitation(builtin, change):
     g = frequency_separation(_with(builtin, **change)).graph
     assert not [b for b in g.blocks if b.startswith("check")]
     assert _driver(g, "ctrl0", "enable") == ("scheduler", "adapt0")
+    if "fxref0" in g.blocks:
+        assert g.blocks["fxref0"].input("use") is None
 
 
 @pytest.mark.parametrize("bad", [-0.1, float("nan"), "high"])

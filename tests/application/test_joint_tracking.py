@@ -43,8 +43,9 @@ def test_the_builtin_run_tracks_jointly_to_the_end_of_the_run(builtin):
         # no suspicion while another region is in its schedule: the scheduler's active region
         assert _driver(g, ctrl, "region") == ("scheduler", "region")
         # the automatic level varies: the cross-correlation model reads the excitation itself
-        src, _ = _driver(g, f"xcorr{i}", "x")
-        assert src.startswith("exc:")
+        act = builtin.actuator_names[builtin.region_actuator_index()[i]]
+        src, _ = _driver(g, f"xcorr:{act}", "x")
+        assert src == f"exc:{act}"
         # the regions' filtered references are held through the joint phase (no reader)
         assert _driver(g, f"xref{i}", "hold") == ("scheduler", "joint")
 
@@ -53,8 +54,16 @@ def test_tracking_regions_is_the_per_region_tracking(builtin):
     spec = builtin.with_(schedule=dataclasses.replace(builtin.schedule, tracking="regions"))
     g = frequency_separation(spec).graph
     assert "joint" not in g.blocks and "fxref0" not in g.blocks
-    # the cross-correlation model G_0 only for the identification check
-    assert [c.dst for c in g.connections if c.src == "xcorr0"] == ["check0"]
+    # the actuator's cross-correlation model only for its regions' identification checks
+    act = builtin.actuator_names[builtin.region_actuator_index()[0]]
+    mine = [
+        i
+        for i, c in enumerate(builtin.region_actuator_index())
+        if c == builtin.region_actuator_index()[0]
+    ]
+    assert sorted({c.dst for c in g.connections if c.src == f"xcorr:{act}"}) == [
+        f"check{i}" for i in mine
+    ]
     assert type(g.blocks["ctrl0"]).__name__ == "FxRLSController"
     assert g.blocks["xref0"].input("hold") is None
     # the optional finite joint phase: its followers supervise with x after it, not held

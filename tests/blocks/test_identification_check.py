@@ -2,6 +2,7 @@
 reference of its definition, the gating of the controller's adaptation, and the block contract."""
 
 import numpy as np
+import pytest
 from scipy import signal
 
 from freqsep import blocks
@@ -42,6 +43,7 @@ def _run(run_block, block, theta, g, identify, adapt=None):
         "theta": np.tile(theta, (n, 1)),
         "g": np.tile(g, (n, 1)),
         "identify": identify,
+        "noise": np.zeros(n),
     }
     return run_block(block, inputs, n)["enable"]
 
@@ -58,6 +60,7 @@ def test_model_error_is_the_median_relative_error_in_band(make_rig):
                 "theta": np.tile(theta, (n, 1)),
                 "g": np.tile(g, (n, 1)),
                 "identify": np.ones(n),
+                "noise": np.zeros(n),
             },
         )
         np.testing.assert_allclose(
@@ -80,6 +83,7 @@ def test_excitation_filter_is_part_of_the_model(make_rig):
         "theta": np.tile(_theta(), (n, 1)),
         "g": np.tile(g, (n, 1)),
         "identify": np.ones(n),
+        "noise": np.zeros(n),
     }
     errors = []
     for x in (h, None):
@@ -116,13 +120,52 @@ def test_periodic_evaluation_while_identifying(make_rig):
     rig = make_rig(_check(every=50, threshold=0.2))
     bad, good = _theta(b=-B_TRUE), _theta()
     n = 100
-    ins = {"adapt": np.ones(n), "g": np.tile(g, (n, 1)), "identify": np.ones(n)}
+    ins = {
+        "adapt": np.ones(n),
+        "g": np.tile(g, (n, 1)),
+        "identify": np.ones(n),
+        "noise": np.zeros(n),
+    }
     out = rig.run(n, {**ins, "theta": np.tile(bad, (n, 1))})["enable"]
     # judged at the 50th and 100th identifying sample (index 49, 99), used from the next
     assert np.all(out[:50] == 1.0) and np.all(out[50:] == 0.0) and rig.state()["poor"][0] == 1
     np.testing.assert_allclose(rig.state()["error"][0], 2.0, rtol=1e-9)
     out = rig.run(n, {**ins, "theta": np.tile(good, (n, 1))})["enable"]
     assert np.all(out[:50] == 0.0) and np.all(out[50:] == 1.0) and rig.state()["poor"][0] == 0
+
+
+def _reference_noise_ratio(g, noise, points=64):
+    """sqrt(T) noise / median over the band of |G|, in NumPy."""
+    f = np.linspace(max(BAND[0], 1.0), min(BAND[1], 0.999 * FS / 2), points)
+    _, gm = signal.freqz(g, [1.0], f, fs=FS)
+    return float(np.sqrt(g.size) * noise / np.median(np.abs(gm)))
+
+
+def test_significant_says_whether_g_stands_above_its_own_noise(make_rig):
+    """The noise ratio is its definition; ``significant`` is 1 until a judgement finds the
+    ratio above ``noise_max``, and it does not depend on whether R_hat agrees (``enable``)."""
+    g = _impulse(B_TRUE, A_TRUE)
+    n = 100
+    per_unit = _reference_noise_ratio(g, 1.0)  # the ratio per unit of noise
+    noise = np.r_[np.full(50, 0.5 / per_unit), np.full(50, 2.0 / per_unit)]  # ratios 0.5, then 2
+    for theta, agree in ((_theta(), True), (_theta(b=-B_TRUE), False)):
+        rig = make_rig(_check(every=25, threshold=0.2, noise_max=1.0))
+        ins = {
+            "adapt": np.ones(n),
+            "theta": np.tile(theta, (n, 1)),
+            "g": np.tile(g, (n, 1)),
+            "identify": np.ones(n),
+            "noise": noise,
+        }
+        out = rig.run(n, ins)
+        np.testing.assert_allclose(
+            rig.state()["noise_ratio"][0], _reference_noise_ratio(g, noise[-1]), rtol=1e-9
+        )
+        assert rig.state()["noise_ratio"][0] == pytest.approx(2.0, rel=1e-9)
+        # judged at 24, 49 (ratio 0.5), 74 (ratio 2), 99: used from the next sample
+        np.testing.assert_array_equal(out["significant"], np.r_[np.ones(75), np.zeros(25)])
+        expected = np.ones(n) if agree else np.r_[np.ones(25), np.zeros(75)]
+        np.testing.assert_array_equal(out["enable"], expected)
 
 
 def test_identification_check_contract(check_contract):
@@ -133,6 +176,8 @@ def test_identification_check_contract(check_contract):
     bad_theta[200] = _theta(b=-B_TRUE)  # judged at 200 (every sample): the gate shuts at 201
     bad_g = np.tile(g, (n, 1))
     bad_g[200] = -g
+    bad_noise = np.full(n, 1e-3)
+    bad_noise[200] = 1e3  # G not significant at 200: its gate shuts at 201
     check_contract(
         lambda: _check(every=1, threshold=0.5),
         {
@@ -140,8 +185,9 @@ def test_identification_check_contract(check_contract):
             "theta": theta,
             "g": np.tile(g, (n, 1)),
             "identify": np.ones(n),
+            "noise": np.full(n, 1e-3),
         },
-        perturb={"theta": bad_theta, "g": bad_g},
+        perturb={"theta": bad_theta, "g": bad_g, "noise": bad_noise},
         # identify only times the evaluations (the model is the same either way)
-        later_effect={"adapt": None, "theta": 1, "g": 1, "identify": None},
+        later_effect={"adapt": None, "theta": 1, "g": 1, "identify": None, "noise": 1},
     )

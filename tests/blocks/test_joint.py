@@ -27,6 +27,8 @@ def test_cross_correlation_identifier_recovers_a_fir_plant_within_its_statistica
     g.connect("on", "id.enable")
     g.add("g", blocks.Probe())
     g.connect("id.g", "g")
+    g.add("noise", blocks.Probe())
+    g.connect("id.noise", "noise")
     rec = g.compile().run(n)
     G = rec["g"][-1]
     assert np.all(rec["g"][0] == 0.0)  # output at k is the estimate before sample k
@@ -39,6 +41,13 @@ def test_cross_correlation_identifier_recovers_a_fir_plant_within_its_statistica
     sigma = np.std(e) / (level * np.sqrt(n))
     assert np.max(np.abs(G - r)) < 5 * sigma
     assert np.max(np.abs(G - r)) < 0.05 * np.max(np.abs(r))
+    # the noise output: sqrt(sum e^2) / (level sum w^2), that standard deviation per tap
+    np.testing.assert_allclose(
+        rec["noise"][-1], np.sqrt(np.sum(e[:m] ** 2)) / (level * np.sum(w[:m] ** 2)), rtol=1e-9
+    )
+    assert rec["noise"][-1] == pytest.approx(sigma, rel=0.01)
+    # and it predicts the taps' error: their spread over the taps beyond R's memory
+    assert np.std(G[8:] - r[8:]) == pytest.approx(rec["noise"][-1], rel=0.6)
 
 
 def test_cross_correlation_identifier_holds_when_disabled():
@@ -106,6 +115,33 @@ def test_fir_reference_equals_lfilter_where_it_is_read(every, span):
     np.testing.assert_allclose(x[read], ref[read], rtol=0, atol=1e-12)
     assert np.all(x[~read] == 0.0)
     assert read.sum() == pytest.approx(2000 * min(span, every) / every, abs=span)
+
+
+def test_gated_fir_reference_is_zero_unless_its_model_is_verified():
+    """``gated``: x = lfilter(g, 1, a) only while both ``enable`` and ``use`` are on; the delay
+    line runs throughout, so x is exact from the first sample ``use`` comes back."""
+    rng = np.random.default_rng(5)
+    n, T = 600, 9
+    a = rng.standard_normal(n)
+    taps = rng.standard_normal(T)
+    use = ((np.arange(n) // 100) % 2 == 0).astype(float)
+    g = graphs.Graph(fs=FS)
+    g.add("a", blocks.ArraySource(a))
+    g.add("G", blocks.Constant(taps))
+    g.add("x", blocks.FIRReference(T, gated=True))
+    g.add("on", blocks.Constant(1.0))
+    g.add("use", blocks.ArraySource(use))
+    g.connect("a", "x.a")
+    g.connect("G", "x.g")
+    g.connect("on", "x.enable")
+    g.connect("use", "x.use")
+    g.add("p", blocks.Probe())
+    g.connect("x", "p")
+    x = g.compile().run(n)["p"]
+    ref = signal.lfilter(taps, [1.0], a)
+    on = use > 0.5
+    np.testing.assert_allclose(x[on], ref[on], rtol=0, atol=1e-12)
+    assert np.all(x[~on] == 0.0) and np.any(ref[~on] != 0.0)
 
 
 def joint_graph(a_list, d, plants, n_q, enable, theta_init, p0=1e3, lam=1.0, **kw):
@@ -403,6 +439,47 @@ def test_joint_controller_fits_its_covariance_to_the_data_with_p0_none():
     # excite (it is worth M samples there, against about 39,000 of data in the others)
     assert np.mean(e[tail] ** 2) < 1.10 * np.mean(e_ls[tail] ** 2)
     assert np.mean(e[tail] ** 2) < 0.2 * np.mean(d[tail] ** 2)
+
+
+@pytest.mark.parametrize("watched", [False, True])
+def test_a_tap_never_excited_during_the_prior_gets_no_prior_and_never_moves(watched):
+    """Region 1's reference is zero throughout (a region left out: its FIRReference held): the
+    fitted F has zero rows and columns for its taps, which keep their start (non-zero here)
+    through every later step; region 0's block is the inverse of its own (C_00 + ridge); and
+    region 0 still reaches its own least-squares optimum."""
+    n, n_q, M = 30_000, 3, 500
+    a_list, d, plants = two_region_problem(n)
+    a_list = [a_list[0], np.zeros(n)]
+    enable = np.r_[np.zeros(1000), np.ones(n - 1000)]
+    th0 = np.r_[np.zeros(n_q), [0.3, -0.2, 0.1]]
+    g = joint_graph(a_list, d, plants, n_q, enable, th0, p0=None, prior=M, watched=watched)
+    if watched:
+        g.add("cmd", blocks.Constant(0.0))
+        g.connect("cmd", "J.command")
+        g.add("bands", blocks.Constant([1.0, 0.0]))
+        g.connect("bands", "J.bands")
+    sim = g.compile()
+    first = sim.run(1000 + M)
+    P = sim.state("J")["P"]
+    assert np.all(P[n_q:, :] == 0.0) and np.all(P[:, n_q:] == 0.0)
+    x0 = signal.lfilter(plants[0], [1.0], a_list[0])
+    ks = np.arange(1000, 1000 + M)
+    Phi = np.column_stack([x0[ks - j] for j in range(n_q)])
+    C = Phi.T @ Phi
+    if watched:  # share 1 for band 0: r C_qq / N, and the 1e-12 trace term
+        ridge = blocks.joint.PRIOR_RIDGE * np.diag(C) / 2 + 1e-12 * np.trace(C)
+    else:  # the mean ridge over all 2 n_q taps, of the trace of the excited ones
+        ridge = np.full(n_q, blocks.joint.PRIOR_RIDGE * np.trace(C) / (2 * n_q))
+    np.testing.assert_allclose(P[:n_q, :n_q], np.linalg.inv(C + np.diag(ridge)), rtol=1e-8)
+    rest = sim.run(n - 1000 - M)
+    th = np.vstack([first["p_theta"], rest["p_theta"]])
+    assert np.all(th[:, n_q : 2 * n_q] == th0[n_q:])
+    assert np.any(th[-1, :n_q] != 0.0)
+    X, w_ls = joint_least_squares(a_list[:1], d, plants[:1], n_q)
+    e = rest["p_e"]
+    tail = slice(e.size - 5000, e.size)
+    e_ls = (d + X @ w_ls)[-e.size :]
+    assert np.mean(e[tail] ** 2) < 1.10 * np.mean(e_ls[tail] ** 2)
 
 
 def test_watched_fitted_prior_weighs_each_band_by_its_share_and_bounds_the_diagonal():

@@ -12,9 +12,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
+from scipy import signal
 
 from freqsep.application import robustness as rb
+from freqsep.application.api import run
+from freqsep.application.builder import region_filters
+from freqsep.application.config import from_table
+from freqsep.library import lti
 
 ROOT = Path(__file__).resolve().parents[2]
 ROBUST = rb.ROBUST_DEFAULT
@@ -26,6 +32,7 @@ CASES = [
     ("level0.1", "paper"),
     ("level10", "paper"),
     ("drift", "paper"),
+    ("apart", "paper"),
     ("fan", "builtin"),
     ("boundary", "builtin"),
     ("drift", "builtin"),
@@ -62,3 +69,31 @@ def test_the_judge_fails_a_run_worse_than_no_control():
     assert r.failures() == []
     r.per_band_db = [-1.6, 3.0]
     assert r.failures() != []
+
+
+def test_a_region_without_vibration_filters_through_its_actuators_pooled_model():
+    """The "apart" case leaves region 1 (the VCM's upper region, 5.2-10.4 kHz) without
+    vibration, so its automatic excitation is tiny. A model of R from region 1's own
+    identification alone was noise (about 2 times the true R off in band, noise ratio 7.6),
+    and on this seed the joint FxRLS through it drove region 1's taps to 18 times their
+    optimum and the run ended at -0.09 dB against a bound of 4.41. The actuator's model,
+    pooled over regions 0 and 1, is close to the true R in region 1's band, its check finds it
+    significant, and the run meets its targets."""
+    table = rb.case_table("apart", "paper", 6, root=ROOT, overrides=ROBUST)
+    cfg = from_table(table, base=ROOT / "examples", source="<test apart>")
+    res = run(cfg, save_signals=True)
+    r = rb.judge("apart", "paper", 6, cfg.spec, res.signals, res.metrics)
+    assert r.failures() == [], rb.row(r)
+    spec = cfg.spec
+    _, edges = region_filters(spec)
+    act = spec.actuator_names[spec.region_actuator_index()[1]]
+    state = res.experiment.simulation.state(f"xcorr:{act}")
+    g = state["c"] / state["sww"][0]
+    lo, hi = edges[1]
+    f = np.linspace(lo, hi, 64)
+    _, G = signal.freqz(g, [1.0], f, fs=spec.fs)
+    R = np.asarray(lti.as_model(spec.actuators[act], spec.fs).freqresp(f)).ravel()
+    assert np.median(np.abs(G - R) / np.abs(R)) < 0.2
+    regions = res.metrics["supervisor"]["regions"]
+    assert all(x["model_significant"] for x in regions)
+    assert all(x["model_noise_ratio"] < 1.0 for x in regions)
