@@ -4,6 +4,7 @@
     python examples/robustness/study.py                     # the whole study, one table
     python examples/robustness/study.py --cases fan drift --seeds 0 --drives paper
     python examples/robustness/study.py --algorithm1        # mode = "sequential"
+    python examples/robustness/study.py --held-out          # spectra nothing was tuned on
 
 Every run uses the robust default (``schedule.mode = "tracking"``, ``regions.excitation =
 "auto"``, a 20,000-sample listening phase, the supervisors), on the drive's own regions and
@@ -35,9 +36,14 @@ def _value(text: str):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--cases", nargs="+", default=list(rb.CASES), choices=list(rb.CASES))
+    ap.add_argument("--cases", nargs="+", default=None, choices=[*rb.CASES, *rb.HELD_OUT])
+    ap.add_argument(
+        "--held-out",
+        action="store_true",
+        help="the held-out cases (rb.HELD_OUT: spectra nothing was tuned on), seeds 5 and 6",
+    )
     ap.add_argument("--drives", nargs="+", default=list(rb.DRIVES), choices=list(rb.DRIVES))
-    ap.add_argument("--seeds", nargs="+", type=int, default=list(range(5)))
+    ap.add_argument("--seeds", nargs="+", type=int, default=None)
     ap.add_argument(
         "--samples", type=int, default=None, help="samples per run (default: the drive's)"
     )
@@ -56,6 +62,10 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="runs/robustness")
     ap.add_argument("--root", default=".", help="the project root (default: the current folder)")
     args = ap.parse_args(argv)
+    if args.cases is None:
+        args.cases = list(rb.HELD_OUT if args.held_out else rb.CASES)
+    if args.seeds is None:
+        args.seeds = [5, 6] if args.held_out else list(range(5))
     overrides = dict(rb.ROBUST_DEFAULT)
     if args.algorithm1:
         overrides["schedule.mode"] = "sequential"

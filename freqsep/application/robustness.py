@@ -77,12 +77,68 @@ def _vibration(case: str, offset_db: float) -> dict[str, Any]:
         high = {"type": "drift", "start_hz": 17000.0, "end_hz": 15000.0, "q": 30.0}
         comps = [{**low, "level_db": offset_db}, {**high, "level_db": offset_db - 4.0}]
         return {"kind": "spectrum", "components": comps, "shared_source": False}
+    if case in HELD_OUT:
+        return _held_out(case, offset_db)
     if case.startswith("level"):
         scale = float(case[len("level") :])
         paper = [2000.0, 7000.0, 13000.0, 18000.0]
         comps = _peaks(paper, [20.0] * 4, [0.0] * 4, offset_db + 20 * math.log10(scale))
         return {"kind": "spectrum", "components": comps}
-    raise ValueError(f"unknown robustness case {case!r}; known: {', '.join(CASES)}")
+    known = ", ".join([*CASES, *HELD_OUT])
+    raise ValueError(f"unknown robustness case {case!r}; known: {known}")
+
+
+def _drift(start, end, q, level):
+    return {"type": "drift", "start_hz": start, "end_hz": end, "q": q, "level_db": level}
+
+
+def _band(lo, hi, order, level):
+    return {"type": "band", "lo_hz": lo, "hi_hz": hi, "order": order, "level_db": level}
+
+
+def _held_out(case: str, off: float) -> dict[str, Any]:
+    """The ``[vibration]`` table of a held-out case (:data:`HELD_OUT`)."""
+    independent = {"kind": "spectrum", "shared_source": False}
+    if case == "six_peaks":
+        comps = _peaks(
+            [800.0, 2600.0, 4300.0, 7900.0, 12100.0, 19500.0],
+            [5.0, 30.0, 12.0, 50.0, 8.0, 20.0],
+            [-4.0, 0.0, -15.0, -8.0, -20.0, -10.0],
+            off,
+        )
+        return {**independent, "components": comps}
+    if case == "four_peaks":
+        comps = _peaks(
+            [1500.0, 6100.0, 11000.0, 14200.0], [45.0, 6.0, 15.0, 35.0], [0, -10, -5, -18], off
+        )
+        return {**independent, "components": comps}
+    if case == "wideband":
+        return {"kind": "spectrum", "components": [_band(200.0, 15000.0, 2, off)]}
+    if case == "lowband":
+        return {"kind": "spectrum", "components": [_band(100.0, 2500.0, 4, off)]}
+    if case == "mixed":
+        comps = [
+            _band(1000.0, 6000.0, 2, off - 6.0),
+            *_peaks([3300, 16000], [25, 15], [0, -3], off),
+        ]
+        return {**independent, "components": comps}
+    if case == "drift_down":
+        comps = [_drift(12000.0, 10600.0, 25.0, off), *_peaks([3000.0], [20.0], [-3.0], off)]
+        return {**independent, "components": comps}
+    if case == "cross":
+        comps = [_drift(9500.0, 11500.0, 20.0, off), *_peaks([2500.0], [15.0], [-6.0], off)]
+        return {**independent, "components": comps}
+    if case == "narrow_q":
+        comps = _peaks([3000.0, 11000.0, 16800.0], [100.0, 80.0, 60.0], [0.0, -3.0, -8.0], off)
+        return {**independent, "components": comps}
+    if case == "edges":
+        return {**independent, "components": _peaks([900.0, 19800.0], [10, 20], [0, -2], off)}
+    if case == "two_peaks":
+        return {**independent, "components": _peaks([1800.0, 14000.0], [12, 25], [0, -2], off)}
+    scale = float(case[len("level") :])
+    paper = [2000.0, 7000.0, 13000.0, 18000.0]
+    comps = _peaks(paper, [20.0] * 4, [0.0] * 4, off + 20 * math.log10(scale))
+    return {"kind": "spectrum", "components": comps}
 
 
 CASES = {
@@ -97,7 +153,24 @@ CASES = {
 }
 """The study's vibration cases."""
 
-DRIFTING = frozenset({"drift", "apart"})
+HELD_OUT = {
+    "six_peaks": "six peaks 0.8-19.5 kHz, Q 5-50, levels over 20 dB",
+    "four_peaks": "four peaks 1.5-14.2 kHz, Q 6-45, levels over 18 dB",
+    "wideband": "band-limited noise 0.2-15 kHz (order 2)",
+    "lowband": "band-limited noise 0.1-2.5 kHz (order 4)",
+    "mixed": "band-limited noise 1-6 kHz, and peaks at 3.3 and 16 kHz",
+    "drift_down": "a 12 kHz peak drifting down to 10.6 kHz, and 3 kHz",
+    "cross": "a peak drifting across the VCM/MA boundary, 9.5 to 11.5 kHz, and 2.5 kHz",
+    "narrow_q": "peaks at 3, 11 and 16.8 kHz with Q 60-100",
+    "edges": "peaks at 0.9 and 19.8 kHz",
+    "two_peaks": "peaks at 1.8 and 14 kHz only",
+    "level0.03": "the paper's peaks at 0.03 x its level",
+    "level30": "the paper's peaks at 30 x its level",
+}
+"""Held-out cases: spectra the study's cases and the configs were not tuned on, for checking
+a change on vibration it did not see (``study.py --held-out``, seeds 5 and 6 by default)."""
+
+DRIFTING = frozenset({"drift", "apart", "drift_down", "cross"})
 
 ROBUST_DEFAULT = {
     "schedule.mode": "tracking",

@@ -97,3 +97,18 @@ def test_a_region_without_vibration_filters_through_its_actuators_pooled_model()
     regions = res.metrics["supervisor"]["regions"]
     assert all(x["model_significant"] for x in regions)
     assert all(x["model_noise_ratio"] < 1.0 for x in regions)
+
+
+@pytest.mark.parametrize("case", [*rb.CASES, *rb.HELD_OUT])
+def test_every_case_is_a_valid_config_on_both_drives(case):
+    """The study's cases and the held-out ones (``study.py --held-out``) give configs that check,
+    with the vibration components their description names; the drifting ones are judged on
+    the last quarter."""
+    for drive in rb.DRIVES:
+        table = rb.case_table(case, drive, 5, root=ROOT, overrides=ROBUST)
+        cfg = from_table(table, base=ROOT / "examples", source=f"<{case} {drive}>")
+        comps = table["vibration"]["components"]
+        assert comps and cfg.spec.seed == 5
+        drifting = any(c["type"] == "drift" for c in comps)
+        assert drifting == (case in rb.DRIFTING)
+    assert not set(rb.CASES) & set(rb.HELD_OUT)
