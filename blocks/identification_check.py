@@ -63,6 +63,7 @@ def _model_error(p, s, theta, g):
         den = 1.0 - _response(th, 0, n_a, z)
         num = _response(th, n_a, n_b, z)
         gm = G[0] + _response(G, 1, G.shape[0] - 1, z)
+        s.g_mag[m] = abs(gm)  # for _noise_ratio
         model = num / den * (p.x_re[m] + 1j * p.x_im[m])
         err[m] = abs(model - gm) / abs(gm) if abs(gm) > 0.0 else np.inf
     return _median_in_place(err)
@@ -85,16 +86,11 @@ def _median_in_place(err):
 
 
 @kernel
-def _noise_ratio(p, s, g, noise):
+def _noise_ratio(s, noise):
     """``sqrt(T) noise / median_m |G(w_m)|``: the error that G's own noise puts on its response
-    over the band, relative to the response."""
-    G = as_array(g, s.g_buf)
-    mag = s.errors
-    for m in range(p.w.shape[0]):
-        z = np.exp(-1j * p.w[m])
-        mag[m] = abs(G[0] + _response(G, 1, G.shape[0] - 1, z))
-    med = _median_in_place(mag)
-    return np.sqrt(G.shape[0]) * noise / med if med > 0.0 else np.inf
+    over the band, relative to the response (``|G(w_m)|`` as :func:`_model_error` left it)."""
+    med = _median_in_place(s.g_mag)
+    return np.sqrt(s.g_buf.shape[0]) * noise / med if med > 0.0 else np.inf
 
 
 @kernel(inline=False)
@@ -104,7 +100,7 @@ def _judge(p, s, theta, g, noise):
     e = _model_error(p, s, theta, g)
     s.error[0] = e if np.isfinite(e) else p.threshold[0] * 1e6
     s.poor[0] = 1 if not s.error[0] <= p.threshold[0] else 0
-    r = _noise_ratio(p, s, g, noise)
+    r = _noise_ratio(s, noise)
     s.noise_ratio[0] = r if np.isfinite(r) else p.noise_max[0] * 1e6
     s.noisy[0] = 1 if not s.noise_ratio[0] <= p.noise_max[0] else 0
     s.checks[0] += 1
@@ -222,6 +218,7 @@ class IdentificationCheck(Block):
                 "count": np.zeros(1, dtype=np.int64),
                 "was_on": np.zeros(1, dtype=np.int64),
                 "errors": np.zeros(points),
+                "g_mag": np.zeros(points),
                 "theta_buf": np.zeros(n_theta),
                 "g_buf": np.zeros(taps),
             },

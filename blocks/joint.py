@@ -28,7 +28,7 @@ from .values import as_array
 
 @kernel
 def _xcorr_output(k, p, s):
-    # g_out and noise are an output-buffer cache: recomputed only after an update changed the sums
+    # g_out and noise are output-buffer caches: recomputed only after an update changed a sum
     c, sww, out, dirty = s.c, s.sww, s.g_out, s.dirty
     if dirty[0] != 0:
         den = p.level[0] * sww[0]
@@ -162,7 +162,7 @@ def _fxref_output_gated(k, p, s, a, g, enable, use):
 
 @kernel
 def _fxref_update_gated(k, p, s, a, g, enable, use):
-    line_push(s.a_line, s.a_head, a)
+    _fxref_update(k, p, s, a, g, enable)
 
 
 class FIRReference(Block):

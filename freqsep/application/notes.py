@@ -66,8 +66,7 @@ def _identification_notes(metrics: dict[str, Any]) -> list[str]:
             out.append(
                 f"Region {i} was poorly identified (in-band model error {err:.2f} against the "
                 "cross-correlation model, above schedule.poor_model_error): its controller was "
-                "not adapted. Raise its "
-                "excitation (regions.excitation, or 'auto') or the model "
+                "not adapted. Raise its excitation (regions.excitation, or 'auto') or the model "
                 "orders (regions.n_a, regions.n_b)."
             )
         if r.get("model_significant") is False:
@@ -76,8 +75,7 @@ def _identification_notes(metrics: dict[str, Any]) -> list[str]:
                 f"Region {i}'s cross-correlation model G_{i} was not significant in its band "
                 f"(noise ratio {ratio:.2f}, above the check's noise_max): the region's model "
                 "could not be verified against it, and a joint phase leaves the region out. "
-                "Raise the "
-                "excitation of its actuator's regions (regions.excitation), or "
+                "Raise the excitation of its actuator's regions (regions.excitation), or "
                 "schedule.excitation_ratio_db with automatic levels."
             )
     return out

@@ -63,27 +63,29 @@ def _vibration(case: str, offset_db: float) -> dict[str, Any]:
         )
         return {"kind": "spectrum", "components": comps, "shared_source": False}
     if case == "broadband":
-        band = {"type": "band", "lo_hz": 500.0, "hi_hz": 8000.0, "order": 4}
-        return {"kind": "spectrum", "components": [{**band, "level_db": offset_db}]}
+        return {"kind": "spectrum", "components": [_band(500.0, 8000.0, 4, offset_db)]}
     if case == "boundary":
         comps = _peaks([5220.0, 10440.0, 15000.0], [20.0] * 3, [0.0] * 3, offset_db)
         return {"kind": "spectrum", "components": comps}
     if case == "drift":
-        drift = {"type": "drift", "start_hz": 7000.0, "end_hz": 7700.0, "q": 20.0}
-        comps = [{**drift, "level_db": offset_db}, *_peaks([13000.0], [20.0], [0.0], offset_db)]
+        comps = [
+            _drift(7000.0, 7700.0, 20.0, offset_db),
+            *_peaks([13000.0], [20.0], [0.0], offset_db),
+        ]
         return {"kind": "spectrum", "components": comps, "shared_source": False}
     if case == "apart":
-        low = {"type": "drift", "start_hz": 2000.0, "end_hz": 2300.0, "q": 15.0}
-        high = {"type": "drift", "start_hz": 17000.0, "end_hz": 15000.0, "q": 30.0}
-        comps = [{**low, "level_db": offset_db}, {**high, "level_db": offset_db - 4.0}]
+        comps = [
+            _drift(2000.0, 2300.0, 15.0, offset_db),
+            _drift(17000.0, 15000.0, 30.0, offset_db - 4.0),
+        ]
         return {"kind": "spectrum", "components": comps, "shared_source": False}
-    if case in HELD_OUT:
-        return _held_out(case, offset_db)
-    if case.startswith("level"):
+    if case.startswith("level"):  # level0.1, level10, and the held-out level0.03, level30
         scale = float(case[len("level") :])
         paper = [2000.0, 7000.0, 13000.0, 18000.0]
         comps = _peaks(paper, [20.0] * 4, [0.0] * 4, offset_db + 20 * math.log10(scale))
         return {"kind": "spectrum", "components": comps}
+    if case in HELD_OUT:
+        return _held_out(case, offset_db)
     known = ", ".join([*CASES, *HELD_OUT])
     raise ValueError(f"unknown robustness case {case!r}; known: {known}")
 
@@ -135,10 +137,7 @@ def _held_out(case: str, off: float) -> dict[str, Any]:
         return {**independent, "components": _peaks([900.0, 19800.0], [10, 20], [0, -2], off)}
     if case == "two_peaks":
         return {**independent, "components": _peaks([1800.0, 14000.0], [12, 25], [0, -2], off)}
-    scale = float(case[len("level") :])
-    paper = [2000.0, 7000.0, 13000.0, 18000.0]
-    comps = _peaks(paper, [20.0] * 4, [0.0] * 4, off + 20 * math.log10(scale))
-    return {"kind": "spectrum", "components": comps}
+    raise ValueError(f"no held-out vibration table for {case!r}")
 
 
 CASES = {

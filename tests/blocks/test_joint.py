@@ -86,6 +86,24 @@ def test_cross_correlation_identifier_sums_written_by_set_state_reach_the_output
     np.testing.assert_array_equal(sim.run(n)["g"], np.tile([2.0, -4.0, 1.0, 8.0], (n, 1)))
 
 
+def _fir_reference_run(block, a, taps, enable, use=None):
+    """x of a FIRReference over the signal a, with the constant model taps and the given enable
+    (and, gated, use) signals."""
+    g = graphs.Graph(fs=FS)
+    g.add("a", blocks.ArraySource(a))
+    g.add("G", blocks.Constant(taps))
+    g.add("x", block)
+    g.connect("a", "x.a")
+    g.connect("G", "x.g")
+    for port, signal_ in (("enable", enable), ("use", use)):
+        if signal_ is not None:
+            g.add(port, blocks.ArraySource(signal_))
+            g.connect(port, f"x.{port}")
+    g.add("p", blocks.Probe())
+    g.connect("x", "p")
+    return g.compile().run(a.size)["p"]
+
+
 @pytest.mark.parametrize("every, span", [(1, 1), (4, 2), (16, 4), (5, 5), (3, 7)])
 def test_fir_reference_equals_lfilter_where_it_is_read(every, span):
     """Enabled, x = lfilter(g, 1, a) at the samples a step every ``every`` samples reads
@@ -94,17 +112,8 @@ def test_fir_reference_equals_lfilter_where_it_is_read(every, span):
     n, T = 3000, 12
     a = rng.standard_normal(n)
     taps = rng.standard_normal(T)
-    g = graphs.Graph(fs=FS)
-    g.add("a", blocks.ArraySource(a))
-    g.add("G", blocks.Constant(taps))
-    g.add("x", blocks.FIRReference(T, every=every, span=span))
-    g.add("on", blocks.ArraySource((np.arange(n) >= 1000).astype(float)))
-    g.connect("a", "x.a")
-    g.connect("G", "x.g")
-    g.connect("on", "x.enable")
-    g.add("p", blocks.Probe())
-    g.connect("x", "p")
-    x = g.compile().run(n)["p"]
+    on = (np.arange(n) >= 1000).astype(float)
+    x = _fir_reference_run(blocks.FIRReference(T, every=every, span=span), a, taps, on)
     assert np.all(x[:1000] == 0.0)  # disabled: no output, but the delay line keeps running
     k = np.arange(n)
     read = np.zeros(n, dtype=bool)
@@ -117,7 +126,7 @@ def test_fir_reference_equals_lfilter_where_it_is_read(every, span):
     assert read.sum() == pytest.approx(2000 * min(span, every) / every, abs=span)
 
 
-def test_gated_fir_reference_is_zero_unless_its_model_is_verified():
+def test_gated_fir_reference_is_zero_unless_its_model_is_significant():
     """``gated``: x = lfilter(g, 1, a) only while both ``enable`` and ``use`` are on; the delay
     line runs throughout, so x is exact from the first sample ``use`` comes back."""
     rng = np.random.default_rng(5)
@@ -125,19 +134,7 @@ def test_gated_fir_reference_is_zero_unless_its_model_is_verified():
     a = rng.standard_normal(n)
     taps = rng.standard_normal(T)
     use = ((np.arange(n) // 100) % 2 == 0).astype(float)
-    g = graphs.Graph(fs=FS)
-    g.add("a", blocks.ArraySource(a))
-    g.add("G", blocks.Constant(taps))
-    g.add("x", blocks.FIRReference(T, gated=True))
-    g.add("on", blocks.Constant(1.0))
-    g.add("use", blocks.ArraySource(use))
-    g.connect("a", "x.a")
-    g.connect("G", "x.g")
-    g.connect("on", "x.enable")
-    g.connect("use", "x.use")
-    g.add("p", blocks.Probe())
-    g.connect("x", "p")
-    x = g.compile().run(n)["p"]
+    x = _fir_reference_run(blocks.FIRReference(T, gated=True), a, taps, np.ones(n), use)
     ref = signal.lfilter(taps, [1.0], a)
     on = use > 0.5
     np.testing.assert_allclose(x[on], ref[on], rtol=0, atol=1e-12)
